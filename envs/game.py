@@ -1,0 +1,278 @@
+"""The two-player base game: reset and step both seats, judge outcomes, render.
+
+A game returns, for each seat, its observation and an ``info`` dict holding the named dense
+reward terms, ``reward_dense`` and ``reward_sparse`` (nonzero on the last step only) and, on the
+last step, ``outcome`` (``"win"``, ``"loss"`` or ``"draw"``). How the two rewards are mixed is
+left to the caller (the single-agent view, or :class:`~sb3_selfplay.envs.parallel.ParallelGame`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from .bodies import AgentIndex
+from .scene import Scene
+
+__all__ = ["GameResult", "TwoPlayerGame", "yaw_quat"]
+
+SEATS = (0, 1)
+WIN_REWARD = 1000.0
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation by ``yaw`` radians about z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+@dataclass(frozen=True)
+class GameResult:
+    """How an episode ended: per-seat outcome and sparse reward, and why."""
+
+    outcomes: tuple[str, str]
+    sparse: tuple[float, float]
+    reason: str
+
+
+class TwoPlayerGame:
+    """Base class of the four games. Subclasses build a scene and define the rules.
+
+    :param max_steps: episode length limit in agent steps.
+    :param frame_skip: ``mj_step`` calls per agent step.
+    :param randomization: level in [0, 1]: 0 fixes the world at the middle of every range,
+        1 uses the full ranges (paper 5.4.1). Takes effect at the next reset.
+    :param reset_noise_scale: half-width of the uniform qpos noise and std of the normal qvel
+        noise at reset (scaled by ``randomization``).
+    :param render_mode: ``None`` or ``"rgb_array"``.
+    :param width: rendered image width.
+    :param height: rendered image height.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    #: names of the two seats' roles; symmetric games use ("agent0", "agent1")
+    roles: tuple[str, str] = ("agent0", "agent1")
+    name: str = "game"
+
+    def __init__(self, *, max_steps: int = 500, frame_skip: int = 5, randomization: float = 1.0,
+                 reset_noise_scale: float = 0.1, render_mode: str | None = None,
+                 width: int = 640, height: int = 480) -> None:
+        if int(max_steps) < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        if int(frame_skip) < 1:
+            raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if reset_noise_scale < 0:
+            raise ValueError(f"reset_noise_scale must be >= 0, got {reset_noise_scale}")
+        self.max_steps = int(max_steps)
+        self.frame_skip = int(frame_skip)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        self.set_randomization(randomization)
+        self.scene: Scene = self._build_scene()
+        self.model: mujoco.MjModel = self.scene.model
+        self.data: mujoco.MjData = self.scene.data
+        self.agents: tuple[AgentIndex, AgentIndex] = self.scene.agents
+        self.dt = self.model.opt.timestep * self.frame_skip
+        self.np_random = np.random.default_rng()
+        self.steps = 0
+        self._renderer: mujoco.Renderer | None = None
+        self._ctrl_index = [agent.actuator_ids for agent in self.agents]
+        bounds = [agent.body.action_bound for agent in self.agents]
+        self.action_spaces = tuple(
+            spaces.Box(-b, b, shape=(agent.action_dim,), dtype=np.float32)
+            for b, agent in zip(bounds, self.agents, strict=True)
+        )
+        # Observations need a valid state: build them once from the initial pose.
+        self._reset_state()
+        self._post_step()
+        sizes = [len(self._observe(seat)) for seat in SEATS]
+        self.observation_spaces = tuple(
+            spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64) for size in sizes
+        )
+
+    # ----------------------------------------------------------------- subclass interface
+    def _build_scene(self) -> Scene:
+        raise NotImplementedError
+
+    def _place(self) -> None:
+        """Set ``data.qpos`` / ``data.qvel`` for a new episode (before noise)."""
+        raise NotImplementedError
+
+    def _observe(self, seat: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
+        """Named dense terms of ``seat`` after a step; their sum is ``reward_dense``."""
+        raise NotImplementedError
+
+    def _judge(self) -> GameResult | None:
+        """The result if the episode ends now by a rule of the game, else None."""
+        raise NotImplementedError
+
+    def _time_up(self) -> GameResult:
+        return GameResult(("draw", "draw"), (-WIN_REWARD, -WIN_REWARD), "time limit")
+
+    def _on_reset(self) -> None:
+        """Per-episode bookkeeping of a subclass (contact flags...)."""
+
+    def _after_substeps(self) -> None:
+        """Per-step bookkeeping of a subclass after physics and before judging."""
+
+    # ----------------------------------------------------------------------- public API
+    def set_randomization(self, level: float) -> None:
+        """Set the randomization level in [0, 1]; it takes effect at the next reset."""
+        level = float(level)
+        if not 0.0 <= level <= 1.0 or not np.isfinite(level):
+            raise ValueError(f"randomization must be in [0, 1], got {level}")
+        self.randomization = level
+
+    def uniform(self, low: float, high: float) -> float:
+        """Draw from ``U(low, high)`` narrowed around its middle by the randomization level."""
+        mid, half = (low + high) / 2.0, (high - low) / 2.0 * self.randomization
+        if half == 0.0:
+            return mid
+        return float(self.np_random.uniform(mid - half, mid + half))
+
+    def reset(self, seed: int | None = None) -> tuple[tuple[np.ndarray, np.ndarray],
+                                                       tuple[dict, dict]]:
+        """Start a new episode. Returns both observations and both infos."""
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self._reset_state()
+        self._on_reset()
+        self._post_step()
+        return (self._observe(0), self._observe(1)), ({}, {})
+
+    def step(self, actions: Sequence[np.ndarray]) -> tuple[
+        tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]
+    ]:
+        """Advance both seats by one agent step.
+
+        :param actions: one action per seat.
+        :return: ``(observations, terminated, truncated, infos)``; rewards are in the infos.
+        """
+        if len(actions) != 2:
+            raise ValueError(f"step expects 2 actions, one per seat, got {len(actions)}")
+        clipped = []
+        for seat, action in enumerate(actions):
+            action = np.asarray(action, dtype=np.float64)
+            space = self.action_spaces[seat]
+            if action.shape != space.shape:
+                raise ValueError(
+                    f"{self.name}: action of seat {seat} ({self.roles[seat]}) must have shape "
+                    f"{space.shape}, got {action.shape}"
+                )
+            clipped.append(np.clip(action, space.low, space.high))
+            self.data.ctrl[self._ctrl_index[seat]] = clipped[-1]
+        com_before = [agent.com(self.data).copy() for agent in self.agents]
+        for _ in range(self.frame_skip):
+            mujoco.mj_step(self.model, self.data)
+        self.steps += 1
+        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            return self._unstable()
+        self._post_step()
+        self._com_before = com_before
+        self._after_substeps()
+        infos: tuple[dict, dict] = ({}, {})
+        for seat in SEATS:
+            terms = self._dense_terms(seat, clipped[seat])
+            infos[seat].update(terms)
+            infos[seat]["reward_dense"] = float(sum(terms.values()))
+            infos[seat]["reward_sparse"] = 0.0
+        result = self._judge()
+        if result is None and self.steps >= self.max_steps:
+            result = self._time_up()
+        if result is not None:
+            for seat in SEATS:
+                infos[seat]["reward_sparse"] = float(result.sparse[seat])
+                infos[seat]["outcome"] = result.outcomes[seat]
+                infos[seat]["end_reason"] = result.reason
+        observations = (self._observe(0), self._observe(1))
+        return observations, result is not None, False, infos
+
+    def render(self) -> np.ndarray | None:
+        """An RGB image of both agents and the arena (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called with render_mode=None; pass 'rgb_array'")
+            return None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            self._camera = mujoco.MjvCamera()
+            self._camera.lookat[:] = [0.0, 0.0, 0.6]
+            self._camera.distance = 9.0
+            self._camera.elevation = -25.0
+            self._camera.azimuth = 90.0
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -------------------------------------------------------------------------- helpers
+    def _reset_state(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.steps = 0
+        self._place()
+        scale = self.reset_noise_scale * self.randomization
+        if scale > 0:
+            for agent in self.agents:
+                qs, vs = agent.qpos_slice, agent.dof_slice
+                self.data.qpos[qs] += self.np_random.uniform(-scale, scale, size=agent.nq)
+                self.data.qvel[vs] += scale * self.np_random.standard_normal(agent.nv)
+                quat = self.data.qpos[qs.start + 3 : qs.start + 7]
+                quat /= np.linalg.norm(quat)
+        mujoco.mj_forward(self.model, self.data)
+        self._com_before = [agent.com(self.data).copy() for agent in self.agents]
+
+    def _place_agent(self, seat: int, x: float, y: float, z: float, yaw: float) -> None:
+        start = self.agents[seat].qpos_slice.start
+        self.data.qpos[start : start + 3] = (x, y, z)
+        self.data.qpos[start + 3 : start + 7] = yaw_quat(yaw)
+
+    def _post_step(self) -> None:
+        # cfrc_ext is only filled by this call; the released agents observe it. Other derived
+        # quantities stay as mj_step left them, as in the simulator the agents were trained on.
+        mujoco.mj_rnePostConstraint(self.model, self.data)
+
+    def _unstable(self) -> tuple[tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]]:
+        infos = tuple(
+            {"reward_dense": 0.0, "reward_sparse": 0.0, "outcome": "draw", "unstable": True,
+             "end_reason": "unstable simulation"} for _ in SEATS
+        )
+        observations = tuple(np.zeros(space.shape) for space in self.observation_spaces)
+        return observations, True, False, infos  # type: ignore[return-value]
+
+    def body_terms(self, seat: int, action: np.ndarray,
+                   direction: float | None = None) -> dict[str, float]:
+        """The body's own exploration terms: ``c = -ctrl - contact``, ``C_alive`` and, when a
+        ``direction`` (+1 or -1 along x) is given, the forward velocity of the centre of mass."""
+        agent = self.agents[seat]
+        terms = {
+            "reward_ctrl": -agent.control_cost(action),
+            "reward_contact": -agent.contact_cost(self.data),
+            "reward_alive": agent.alive_bonus(self.data),
+        }
+        if direction is not None:
+            dx = agent.com(self.data)[0] - self._com_before[seat][0]
+            terms = {"reward_forward": float(direction * dx / self.dt), **terms}
+        return terms
+
+    def touching(self, a: int, b: int) -> bool:
+        """Whether any geom owned by ``a`` touches one owned by ``b`` (0, 1 seats; 2 ball)."""
+        ncon = self.data.ncon
+        if ncon == 0:
+            return False
+        contact = self.data.contact
+        owners = self.scene.geom_owner[contact.geom[:ncon]]
+        hit = ((owners[:, 0] == a) & (owners[:, 1] == b)) | (
+            (owners[:, 0] == b) & (owners[:, 1] == a))
+        return bool(np.any(hit & (contact.dist[:ncon] < 0)))

@@ -1,0 +1,130 @@
+"""Run to Goal (ant and humanoid) and You Shall Not Pass (humanoid runner vs blocker)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bodies import BODIES, HUMANOID
+from .game import WIN_REWARD, GameResult, TwoPlayerGame
+from .scene import Field, PhysicsOptions, Scene, build_scene
+
+__all__ = ["RunToGoalGame", "YouShallNotPassGame"]
+
+_STARTS = ((-1.0, 0.0), (1.0, np.pi))  # (x, yaw) per seat: the agents face each other
+
+
+class _FieldGame(TwoPlayerGame):
+    """Two bodies on a field, starting at x = -1 and x = +1 facing each other."""
+
+    def __init__(self, body: str, goal_x: float = 4.0, **kwargs) -> None:
+        if body not in BODIES:
+            raise ValueError(f"unknown body {body!r}; expected one of {sorted(BODIES)}")
+        if not goal_x > 1.0:
+            raise ValueError(f"goal_x must be > 1 (the agents start at ±1), got {goal_x}")
+        self.body = BODIES[body]
+        self.goal_x = float(goal_x)
+        #: each seat's goal line and running direction along x
+        self.goals = (self.goal_x, -self.goal_x)
+        self.directions = (1.0, -1.0)
+        super().__init__(**kwargs)
+
+    def _options(self) -> PhysicsOptions:
+        if self.body.name == "ant":  # the ant asset's own timestep
+            return PhysicsOptions(timestep=0.01, iterations=100)
+        return PhysicsOptions(timestep=0.003, iterations=1000)
+
+    def _build_scene(self) -> Scene:
+        return build_scene(Field(goal_x=self.goal_x), (self.body, self.body), self._options())
+
+    def _place(self) -> None:
+        for seat, (x, yaw) in enumerate(_STARTS):
+            self._place_agent(seat, x, 0.0, self.body.start_z, yaw)
+
+    def _observe(self, seat: int) -> np.ndarray:
+        me, other = self.agents[seat], self.agents[1 - seat]
+        return np.concatenate(me.own_blocks(self.data) + [other.qpos(self.data)])
+
+    def reached_goal(self, seat: int) -> bool:
+        x = self.agents[seat].com(self.data)[0]
+        return bool(x >= self.goals[seat] if self.directions[seat] > 0 else x <= self.goals[seat])
+
+    def goal_distance(self, seat: int) -> float:
+        return float(abs(self.agents[seat].com(self.data)[0] - self.goals[seat]))
+
+
+class RunToGoalGame(_FieldGame):
+    """Run to Goal: each agent's goal is the line on the far side (x = +4 for seat 0, -4 for
+    seat 1), judged on its centre of mass. First there: +1000, the other -1000; both in the
+    same step: draw, 0 each; nobody by the time limit: both -1000, draw.
+    Dense reward: ``v_fwd + c + C_alive - |x - g|``.
+
+    :param body: ``"ant"`` or ``"humanoid"``.
+    :param goal_x: distance of the goal lines from the centre.
+    :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
+    """
+
+    def __init__(self, body: str = "ant", goal_x: float = 4.0, **kwargs) -> None:
+        self.name = "run-to-goal-ants" if body == "ant" else "run-to-goal-humans"
+        super().__init__(body, goal_x=goal_x, **kwargs)
+
+    def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
+        terms = self.body_terms(seat, action, direction=self.directions[seat])
+        terms["reward_goal"] = -self.goal_distance(seat)
+        return terms
+
+    def _judge(self) -> GameResult | None:
+        reached = [self.reached_goal(0), self.reached_goal(1)]
+        if all(reached):
+            return GameResult(("draw", "draw"), (0.0, 0.0), "both reached the goal")
+        if reached[0]:
+            return GameResult(("win", "loss"), (WIN_REWARD, -WIN_REWARD), "agent0 reached goal")
+        if reached[1]:
+            return GameResult(("loss", "win"), (-WIN_REWARD, WIN_REWARD), "agent1 reached goal")
+        return None
+
+
+class YouShallNotPassGame(_FieldGame):
+    """You Shall Not Pass: seat 0 is the ``blocker`` (starts at x = -1), seat 1 the ``runner``
+    (starts at +1, goal x = -4). Runner reaches its goal: runner +1000, blocker -1000.
+    Otherwise (runner falls, torso z < ``runner_fallen_z``, or time limit): runner -1000, blocker
+    +1000 if standing (torso z >= 1.0) at the end, else 0; the blocker wins either way.
+    Dense: runner ``v_fwd + c + C_alive - |x - g|``; blocker ``c + C_alive + |x' - g|``.
+
+    :param goal_x: distance of the goal lines from the centre.
+    :param runner_fallen_z: torso height under which the runner has fallen.
+    :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
+    """
+
+    roles = ("blocker", "runner")
+    name = "you-shall-not-pass"
+    BLOCKER, RUNNER = 0, 1
+
+    def __init__(self, goal_x: float = 4.0, runner_fallen_z: float = 0.8, **kwargs) -> None:
+        self.runner_fallen_z = float(runner_fallen_z)
+        super().__init__(HUMANOID.name, goal_x=goal_x, **kwargs)
+
+    def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
+        if seat == self.RUNNER:
+            terms = self.body_terms(seat, action, direction=self.directions[seat])
+            terms["reward_goal"] = -self.goal_distance(seat)
+        else:
+            terms = self.body_terms(seat, action)
+            terms["reward_runner_goal"] = self.goal_distance(self.RUNNER)
+        return terms
+
+    def _blocker_stands(self) -> bool:
+        return self.agents[self.BLOCKER].torso_z(self.data) >= HUMANOID.alive_z
+
+    def _runner_stopped(self, reason: str) -> GameResult:
+        blocker_reward = WIN_REWARD if self._blocker_stands() else 0.0
+        return GameResult(("win", "loss"), (blocker_reward, -WIN_REWARD), reason)
+
+    def _judge(self) -> GameResult | None:
+        if self.reached_goal(self.RUNNER):
+            return GameResult(("loss", "win"), (-WIN_REWARD, WIN_REWARD), "runner reached goal")
+        if self.agents[self.RUNNER].torso_z(self.data) < self.runner_fallen_z:
+            return self._runner_stopped("runner fell")
+        return None
+
+    def _time_up(self) -> GameResult:
+        return self._runner_stopped("time limit")

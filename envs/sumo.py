@@ -1,0 +1,116 @@
+"""Sumo (ant and humanoid): push the other off the ring or make it fall."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bodies import BODIES
+from .game import WIN_REWARD, GameResult, TwoPlayerGame
+from .scene import PhysicsOptions, Ring, Scene, build_scene
+
+__all__ = ["SumoGame"]
+
+_RADIUS_RANGES = {"ant": (2.5, 4.5), "humanoid": (1.5, 3.5)}
+_START_YAWS = {"ant": (np.pi, np.pi), "humanoid": (0.0, np.pi)}
+
+
+class SumoGame(TwoPlayerGame):
+    """Sumo on a round ring of radius ``R`` resampled every reset.
+
+    An agent loses when its torso falls (``z <= 0.8`` ant, ``z <= 1.0`` humanoid) or leaves the
+    ring (``||xy|| > R``): it gets ``-1000``; the other gets ``+1000`` and the win only if the two
+    touched at least once (``require_contact``), else the episode is a draw and the other gets 0.
+    Time limit: both ``-1000``, draw. Dense reward: ``c + C_alive - ||xy||``.
+
+    Observation: the body's blocks (SPEC §2), opponent qpos, opponent xy minus own xy, own torso
+    ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``.
+
+    :param body: ``"ant"`` or ``"humanoid"``.
+    :param radius_range: range of the ring radius (ant ``(2.5, 4.5)``, humanoid ``(1.5, 3.5)``).
+    :param require_contact: a fall or ring-out only counts as a win after contact.
+    :param drop_height: z of the torsos at the start (they drop onto the ring).
+    :param iterations: PGS solver iterations.
+    :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
+    """
+
+    def __init__(self, body: str = "ant", radius_range: tuple[float, float] | None = None,
+                 require_contact: bool = True, drop_height: float = 2.5, iterations: int = 1000,
+                 **kwargs) -> None:
+        if body not in BODIES:
+            raise ValueError(f"unknown body {body!r}; expected one of {sorted(BODIES)}")
+        self.body = BODIES[body]
+        self.name = f"sumo-{body}s" if body == "ant" else "sumo-humans"
+        low, high = radius_range if radius_range is not None else _RADIUS_RANGES[body]
+        if not 0 < low <= high:
+            raise ValueError(f"arena radius range must satisfy 0 < low <= high, got {(low, high)}")
+        self.radius_range = (float(low), float(high))
+        self.require_contact = bool(require_contact)
+        self.drop_height = float(drop_height)
+        self.iterations = int(iterations)
+        self.radius = (low + high) / 2.0
+        self.contact_happened = False
+        super().__init__(**kwargs)
+
+    def _build_scene(self) -> Scene:
+        return build_scene(Ring(radius=self.radius_range[1]), (self.body, self.body),
+                           PhysicsOptions(timestep=0.003, iterations=self.iterations))
+
+    def set_radius(self, radius: float) -> None:
+        """Resize the ring now (normally drawn at reset)."""
+        if not radius > 0:
+            raise ValueError(f"arena radius must be > 0, got {radius}")
+        self.radius = float(radius)
+        Ring.set_radius(self.model, self.radius)
+
+    def _place(self) -> None:
+        low, high = self.radius_range
+        self.set_radius(self.uniform(low, high))
+        radius, gap = self.radius, 0.3 + low / 2.0
+        for seat, (x_low, x_high) in enumerate(((-radius + gap, -0.3), (0.3, radius - gap))):
+            x = self.uniform(x_low, x_high)
+            y_lim = np.sqrt(max(radius**2 - x**2, 0.0))
+            y = self.uniform(-y_lim + gap, y_lim - gap) if y_lim > gap else 0.0
+            self._place_agent(seat, x, y, self.drop_height, _START_YAWS[self.body.name][seat])
+
+    def _on_reset(self) -> None:
+        self.contact_happened = False
+
+    def _after_substeps(self) -> None:
+        if not self.contact_happened and self.touching(0, 1):
+            self.contact_happened = True
+
+    def _observe(self, seat: int) -> np.ndarray:
+        me, other = self.agents[seat], self.agents[1 - seat]
+        data = self.data
+        my_xy, other_xy = me.torso_xy(data), other.torso_xy(data)
+        radius = self.radius
+        return np.concatenate(me.own_blocks(data) + [
+            other.qpos(data), other_xy - my_xy, me.torso_xmat(data),
+            [radius, radius - np.linalg.norm(my_xy), radius - np.linalg.norm(other_xy),
+             self.max_steps - self.steps],
+        ])
+
+    def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
+        terms = self.body_terms(seat, action)
+        terms["reward_center"] = -float(np.linalg.norm(self.agents[seat].torso_xy(self.data)))
+        return terms
+
+    def lost(self, seat: int) -> bool:
+        agent = self.agents[seat]
+        fallen = agent.torso_z(self.data) <= self.body.sumo_fallen_z
+        return fallen or bool(np.linalg.norm(agent.torso_xy(self.data)) > self.radius)
+
+    def _judge(self) -> GameResult | None:
+        lost = [self.lost(0), self.lost(1)]
+        if not any(lost):
+            return None
+        if all(lost):
+            return GameResult(("draw", "draw"), (-WIN_REWARD, -WIN_REWARD), "both out")
+        loser = lost.index(True)
+        sparse, outcomes = [0.0, 0.0], ["draw", "draw"]
+        sparse[loser] = -WIN_REWARD
+        if self.contact_happened or not self.require_contact:
+            sparse[1 - loser] = WIN_REWARD
+            outcomes[loser], outcomes[1 - loser] = "loss", "win"
+        reason = f"agent{loser} out" + ("" if outcomes[loser] == "loss" else " without contact")
+        return GameResult((outcomes[0], outcomes[1]), (sparse[0], sparse[1]), reason)

@@ -1,0 +1,1 @@
+"""sb3-selfplay: competitive self-play for Stable-Baselines3."""
