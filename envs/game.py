@@ -57,6 +57,8 @@ class TwoPlayerGame:
     #: names of the two seats' roles; symmetric games use ("agent0", "agent1")
     roles: tuple[str, str] = ("agent0", "agent1")
     name: str = "game"
+    #: call :meth:`_after_substep` after every ``mj_step`` (contacts can be brief)
+    tracks_contacts: bool = False
 
     def __init__(self, *, max_steps: int = 500, frame_skip: int = 5, randomization: float = 1.0,
                  reset_noise_scale: float = 0.1, render_mode: str | None = None,
@@ -122,8 +124,8 @@ class TwoPlayerGame:
     def _on_reset(self) -> None:
         """Per-episode bookkeeping of a subclass (contact flags...)."""
 
-    def _after_substeps(self) -> None:
-        """Per-step bookkeeping of a subclass after physics and before judging."""
+    def _after_substep(self) -> None:
+        """Bookkeeping after every ``mj_step`` (contact flags), if ``tracks_contacts``."""
 
     # ----------------------------------------------------------------------- public API
     def set_randomization(self, level: float) -> None:
@@ -174,12 +176,13 @@ class TwoPlayerGame:
         com_before = [agent.com(self.data).copy() for agent in self.agents]
         for _ in range(self.frame_skip):
             mujoco.mj_step(self.model, self.data)
+            if self.tracks_contacts:
+                self._after_substep()
         self.steps += 1
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             return self._unstable()
         self._post_step()
         self._com_before = com_before
-        self._after_substeps()
         infos: tuple[dict, dict] = ({}, {})
         for seat in SEATS:
             terms = self._dense_terms(seat, clipped[seat])
@@ -267,7 +270,11 @@ class TwoPlayerGame:
         return terms
 
     def touching(self, a: int, b: int) -> bool:
-        """Whether any geom owned by ``a`` touches one owned by ``b`` (0, 1 seats; 2 ball)."""
+        """Whether any geom owned by ``a`` touches one owned by ``b`` (0, 1 seats; 2 ball).
+
+        Every contact MuJoCo lists (within the geoms' margin) is an active constraint that
+        transmits force, so each one counts as a touch.
+        """
         ncon = self.data.ncon
         if ncon == 0:
             return False
@@ -275,4 +282,4 @@ class TwoPlayerGame:
         owners = self.scene.geom_owner[contact.geom[:ncon]]
         hit = ((owners[:, 0] == a) & (owners[:, 1] == b)) | (
             (owners[:, 0] == b) & (owners[:, 1] == a))
-        return bool(np.any(hit & (contact.dist[:ncon] < 0)))
+        return bool(np.any(hit))

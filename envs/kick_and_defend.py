@@ -36,6 +36,7 @@ class KickAndDefendGame(TwoPlayerGame):
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
     """
 
+    tracks_contacts = True
     roles = ("kicker", "keeper")
     name = "kick-and-defend"
     KICKER, KEEPER = 0, 1
@@ -77,7 +78,7 @@ class KickAndDefendGame(TwoPlayerGame):
     def _on_reset(self) -> None:
         self.keeper_touched_ball = False
 
-    def _after_substeps(self) -> None:
+    def _after_substep(self) -> None:
         if not self.keeper_touched_ball and self.touching(self.KEEPER, BALL_SEAT):
             self.keeper_touched_ball = True
 
@@ -123,7 +124,7 @@ class KickAndDefendGame(TwoPlayerGame):
         ball = self.ball_position
         if ball[0] > self.goal_x:
             if abs(ball[1]) <= self.half_width:
-                return GameResult(("win", "loss"), (0.0 + WIN_REWARD, -WIN_REWARD), "goal")
+                return GameResult(("win", "loss"), (WIN_REWARD, -WIN_REWARD), "goal")
             return self._keeper_holds("ball wide")
         if not self.keeper_in_area():
             return GameResult(("win", "loss"), (0.0, -WIN_REWARD), "keeper left its area")

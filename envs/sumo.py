@@ -20,7 +20,8 @@ class SumoGame(TwoPlayerGame):
     An agent loses when its torso falls (``z <= 0.8`` ant, ``z <= 1.0`` humanoid) or leaves the
     ring (``||xy|| > R``): it gets ``-1000``; the other gets ``+1000`` and the win only if the two
     touched at least once (``require_contact``), else the episode is a draw and the other gets 0.
-    Time limit: both ``-1000``, draw. Dense reward: ``c + C_alive - ||xy||``.
+    Time limit: both ``-1000``, draw. Dense reward: ``c + C_alive - ||xy||``, with ``C_alive``
+    judged on the torso height above the ring's surface.
 
     Observation: the body's blocks (SPEC §2), opponent qpos, opponent xy minus own xy, own torso
     ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``.
@@ -32,6 +33,9 @@ class SumoGame(TwoPlayerGame):
     :param iterations: PGS solver iterations.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
     """
+
+    tracks_contacts = True
+    RING_HEIGHT = 0.5
 
     def __init__(self, body: str = "ant", radius_range: tuple[float, float] | None = None,
                  require_contact: bool = True, drop_height: float = 2.5, iterations: int = 1000,
@@ -52,7 +56,8 @@ class SumoGame(TwoPlayerGame):
         super().__init__(**kwargs)
 
     def _build_scene(self) -> Scene:
-        return build_scene(Ring(radius=self.radius_range[1]), (self.body, self.body),
+        ring = Ring(radius=self.radius_range[1], height=self.RING_HEIGHT)
+        return build_scene(ring, (self.body, self.body),
                            PhysicsOptions(timestep=0.003, iterations=self.iterations))
 
     def set_radius(self, radius: float) -> None:
@@ -75,7 +80,7 @@ class SumoGame(TwoPlayerGame):
     def _on_reset(self) -> None:
         self.contact_happened = False
 
-    def _after_substeps(self) -> None:
+    def _after_substep(self) -> None:
         if not self.contact_happened and self.touching(0, 1):
             self.contact_happened = True
 
@@ -92,6 +97,10 @@ class SumoGame(TwoPlayerGame):
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action)
+        # standing is judged above the ring's surface, as in the released code
+        height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
+        bonus = self.body.alive_bonus
+        terms["reward_alive"] = bonus if height >= self.body.alive_z else -bonus
         terms["reward_center"] = -float(np.linalg.norm(self.agents[seat].torso_xy(self.data)))
         return terms
 
