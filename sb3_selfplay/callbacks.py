@@ -1,0 +1,289 @@
+"""SB3 callbacks of the paper's training machinery.
+
+Each one is constructible from plain keyword values, so it can be named in an rl-zoo3
+hyperparameter file::
+
+    callback:
+      - sb3_selfplay.callbacks.SelfPlayCallback:
+          snapshot_dir: logs/snapshots/sumo
+          anneal_timesteps: 2000000
+
+Callbacks reach the envs only through ``VecEnv.env_method`` (this works through
+``SubprocVecEnv`` and ``VecNormalize``), never by importing them.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+from .store import SnapshotStore
+
+__all__ = [
+    "ExplorationAnnealing",
+    "OutcomeLogger",
+    "RandomizationCurriculum",
+    "SelfPlayCallback",
+    "SnapshotCallback",
+    "linear_schedule_value",
+]
+
+_VERSION_RE = re.compile(r"/v(\d+)$")
+
+
+def linear_schedule_value(start: float, end: float, timesteps: int, t: int) -> float:
+    """Value at time ``t`` of a line from ``start`` (t = 0) to ``end`` (t >= ``timesteps``)."""
+    if timesteps <= 0:
+        return float(end)
+    fraction = min(max(t / timesteps, 0.0), 1.0)
+    return float(start + (end - start) * fraction)
+
+
+def _positive_int(value: int, what: str) -> int:
+    if isinstance(value, bool) or int(value) != value or int(value) < 1:
+        raise ValueError(f"{what} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _unit(value: float, what: str) -> float:
+    value = float(value)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{what} must be in [0, 1], got {value}")
+    return value
+
+
+class SnapshotCallback(BaseCallback):
+    """Save a snapshot of the learner every ``every_n_rollouts`` rollouts (paper: every one).
+
+    A snapshot is taken after the policy update, i.e. at the start of the next rollout; with
+    ``save_initial`` the untrained policy is saved at the start of training so the store is
+    never empty. The learner's ``VecNormalize`` statistics go with each snapshot.
+
+    :param snapshot_dir: the snapshot store directory.
+    :param every_n_rollouts: save every this many rollouts.
+    :param name: policy name (subfolder) in the store.
+    :param save_initial: save the policy at the start of training.
+    :param verbose: 1 prints each save.
+    """
+
+    def __init__(self, snapshot_dir: str, every_n_rollouts: int = 1, name: str = "main",
+                 save_initial: bool = True, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.store = SnapshotStore(snapshot_dir)
+        self.every_n_rollouts = _positive_int(every_n_rollouts, "every_n_rollouts")
+        self.name = name
+        self.save_initial = bool(save_initial)
+        self.rollouts = 0
+        self.latest_version: int | None = None
+
+    def _save(self) -> None:
+        info = self.store.save_model(self.model, name=self.name)
+        self.latest_version = info.version
+        self.logger.record("selfplay/snapshot_version", info.version)
+        if self.verbose:
+            print(f"saved snapshot {info.id} at {self.num_timesteps} timesteps")
+
+    def _on_training_start(self) -> None:
+        self.latest_version = self.store.latest_version(self.name)
+        if self.save_initial and self.latest_version is None:
+            self._save()
+
+    def _on_rollout_start(self) -> None:
+        if self.rollouts > 0 and self.rollouts % self.every_n_rollouts == 0:
+            self._save()
+
+    def _on_rollout_end(self) -> None:
+        self.rollouts += 1
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class _EnvSchedule(BaseCallback):
+    """Push a linearly scheduled value to every sub-env at each rollout start."""
+
+    method = ""
+    log_key = ""
+
+    def __init__(self, timesteps: int, start: float, end: float, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if isinstance(timesteps, bool) or int(timesteps) != timesteps or int(timesteps) < 0:
+            raise ValueError(f"timesteps must be an integer >= 0, got {timesteps!r}")
+        self.timesteps = int(timesteps)
+        self.start = _unit(start, "start")
+        self.end = _unit(end, "end")
+        self.value = self.start
+
+    def value_at(self, timestep: int) -> float:
+        return linear_schedule_value(self.start, self.end, self.timesteps, timestep)
+
+    def _push(self) -> None:
+        self.value = self.value_at(self.num_timesteps)
+        self.training_env.env_method(self.method, self.value)
+        self.logger.record(self.log_key, self.value)
+
+    def _on_training_start(self) -> None:
+        self._push()
+
+    def _on_rollout_start(self) -> None:
+        self._push()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class ExplorationAnnealing(_EnvSchedule):
+    """Anneal the exploration-reward weight α linearly from ``start`` to ``end`` over
+    ``anneal_timesteps`` (paper: 1 to 0 over 500 iterations, 1000 for Kick and Defend).
+
+    :param anneal_timesteps: timesteps over which α goes from ``start`` to ``end``.
+    :param start: α at the start of training.
+    :param end: α after ``anneal_timesteps``.
+    :param verbose: verbosity.
+    """
+
+    method = "set_alpha"
+    log_key = "selfplay/alpha"
+
+    def __init__(self, anneal_timesteps: int, start: float = 1.0, end: float = 0.0,
+                 verbose: int = 0) -> None:
+        super().__init__(anneal_timesteps, start, end, verbose)
+
+
+class RandomizationCurriculum(_EnvSchedule):
+    """Raise the world randomization level linearly from ``start`` to ``end`` over
+    ``curriculum_timesteps`` (paper 5.4.1).
+
+    :param curriculum_timesteps: timesteps over which the level goes from ``start`` to ``end``.
+    :param start: level at the start of training.
+    :param end: level after ``curriculum_timesteps``.
+    :param verbose: verbosity.
+    """
+
+    method = "set_randomization"
+    log_key = "selfplay/randomization"
+
+    def __init__(self, curriculum_timesteps: int, start: float = 0.0, end: float = 1.0,
+                 verbose: int = 0) -> None:
+        super().__init__(curriculum_timesteps, start, end, verbose)
+
+
+class OutcomeLogger(BaseCallback):
+    """Log win/draw/loss rates of the episodes finished in each rollout, and opponent ages.
+
+    Reads ``info["outcome"]`` and ``info["opponent"]`` of the view envs. An opponent's age is
+    the newest version in the store minus the opponent's version (0 = playing the newest).
+    Totals over the whole run are kept in :attr:`totals` and :attr:`opponents`.
+
+    :param snapshot_dir: store used to know the newest version (optional).
+    :param name: policy name in the store.
+    :param verbose: verbosity.
+    """
+
+    def __init__(self, snapshot_dir: str | None = None, name: str = "main",
+                 verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.store = SnapshotStore(snapshot_dir) if snapshot_dir else None
+        self.name = name
+        self._rollout: Counter[str] = Counter()
+        self._ages: list[int] = []
+        self.totals: Counter[str] = Counter()
+        self.opponents: Counter[str] = Counter()
+        #: one row per rollout with finished episodes: (timesteps, win, draw, loss rates)
+        self.history: list[tuple[int, float, float, float]] = []
+
+    def _on_step(self) -> bool:
+        infos = self.locals.get("infos", [])
+        dones = self.locals.get("dones", np.zeros(len(infos), dtype=bool))
+        newest = None
+        for info, done in zip(infos, dones, strict=False):
+            if not done or "outcome" not in info:
+                continue
+            self._rollout[info["outcome"]] += 1
+            self.totals[info["outcome"]] += 1
+            opponent = str(info.get("opponent", ""))
+            self.opponents[opponent] += 1
+            match = _VERSION_RE.search(opponent)
+            if match and self.store is not None:
+                if newest is None:
+                    newest = self.store.latest_version(self.name) or 0
+                self._ages.append(max(newest - int(match.group(1)), 0))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        episodes = sum(self._rollout.values())
+        if episodes:
+            for outcome in ("win", "draw", "loss"):
+                self.logger.record(f"selfplay/{outcome}_rate", self._rollout[outcome] / episodes)
+            self.logger.record("selfplay/episodes", episodes)
+            rates = [self._rollout[o] / episodes for o in ("win", "draw", "loss")]
+            self.history.append((self.num_timesteps, rates[0], rates[1], rates[2]))
+        if self._ages:
+            self.logger.record("selfplay/opponent_age_mean", float(np.mean(self._ages)))
+            self.logger.record("selfplay/opponent_age_max", int(np.max(self._ages)))
+        self._rollout.clear()
+        self._ages.clear()
+
+    def win_rate(self) -> float:
+        """Fraction of all finished episodes won so far (nan before the first)."""
+        total = sum(self.totals.values())
+        return self.totals["win"] / total if total else float("nan")
+
+
+class SelfPlayCallback(CallbackList):
+    """The paper's self-play loop wired to view envs, with sensible defaults.
+
+    At the start of training it saves the initial policy, points every sub-env's opponent at
+    the snapshot directory (``set_opponent_source``), then snapshots every
+    ``snapshot_every`` rollouts, anneals α and (optionally) raises the randomization level, and
+    logs outcomes. Opponents switch at each env's next reset.
+
+    :param snapshot_dir: snapshot store directory shared by learner and opponents.
+    :param snapshot_every: save a snapshot every this many rollouts (paper: 1).
+    :param anneal_timesteps: α goes from 1 to 0 over this many timesteps; by default over
+        ``anneal_rollouts`` rollouts.
+    :param anneal_rollouts: used when ``anneal_timesteps`` is not given (paper: 500, 1000 for
+        Kick and Defend).
+    :param curriculum_timesteps: raise randomization from ``randomization_start`` to 1 over this
+        many timesteps; ``None`` leaves the envs' level alone.
+    :param randomization_start: randomization level at the start of the curriculum.
+    :param delta: opponent sampling threshold pushed to the envs (``None``: keep theirs).
+    :param name: policy name in the store.
+    :param set_opponents: point the envs at ``snapshot_dir`` at the start of training.
+    :param verbose: verbosity.
+    """
+
+    def __init__(self, snapshot_dir: str, snapshot_every: int = 1,
+                 anneal_timesteps: int | None = None, anneal_rollouts: int = 500,
+                 curriculum_timesteps: int | None = None, randomization_start: float = 0.0,
+                 delta: float | None = None, name: str = "main", set_opponents: bool = True,
+                 verbose: int = 0) -> None:
+        self.snapshot_dir = str(Path(snapshot_dir))
+        self.snapshots = SnapshotCallback(self.snapshot_dir, snapshot_every, name=name,
+                                          verbose=verbose)
+        self.anneal_rollouts = _positive_int(anneal_rollouts, "anneal_rollouts")
+        self.annealing = ExplorationAnnealing(anneal_timesteps or 0, verbose=verbose)
+        self._anneal_from_rollouts = anneal_timesteps is None
+        self.outcomes = OutcomeLogger(self.snapshot_dir, name=name)
+        callbacks: list[BaseCallback] = [self.snapshots, self.annealing, self.outcomes]
+        self.curriculum: RandomizationCurriculum | None = None
+        if curriculum_timesteps is not None:
+            self.curriculum = RandomizationCurriculum(curriculum_timesteps,
+                                                      start=randomization_start)
+            callbacks.append(self.curriculum)
+        self.delta = None if delta is None else _unit(delta, "delta")
+        self.set_opponents = bool(set_opponents)
+        super().__init__(callbacks)
+        self.verbose = verbose
+
+    def _on_training_start(self) -> None:
+        if self._anneal_from_rollouts:
+            n_steps = int(getattr(self.model, "n_steps", 1))
+            self.annealing.timesteps = self.anneal_rollouts * n_steps * self.training_env.num_envs
+        super()._on_training_start()  # saves the initial snapshot before envs look for one
+        if self.set_opponents:
+            self.training_env.env_method("set_opponent_source", self.snapshot_dir, self.delta)

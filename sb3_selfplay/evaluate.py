@@ -1,0 +1,242 @@
+"""Evaluation: matches between two players, cross-play matrices and ratings fitted from them.
+
+A *player* is anything :func:`~sb3_selfplay.opponents.make_opponent` accepts: ``"random"``,
+``"zero"``, a snapshot file, a loaded reference agent, an SB3 model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .envs import GAMES, TwoPlayerGame
+from .opponents import make_opponent
+
+__all__ = [
+    "CrossPlayResult",
+    "MatchResult",
+    "cross_play",
+    "fit_elo",
+    "play_match",
+    "plot_cross_play",
+    "wilson_interval",
+]
+
+
+def wilson_interval(successes: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% by default)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z**2 / n
+    centre = (p + z**2 / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class MatchResult:
+    """Outcomes of ``n`` games from player A's side."""
+
+    wins: int = 0
+    draws: int = 0
+    losses: int = 0
+    episode_lengths: list[int] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return self.wins + self.draws + self.losses
+
+    @property
+    def win_rate(self) -> float:
+        return self.wins / self.n if self.n else float("nan")
+
+    @property
+    def win_interval(self) -> tuple[float, float]:
+        """95% Wilson interval of the win rate."""
+        return wilson_interval(self.wins, self.n)
+
+    def __str__(self) -> str:
+        low, high = self.win_interval
+        return (f"{self.n} games: {self.wins} won, {self.draws} drawn, {self.losses} lost; "
+                f"win rate {self.win_rate:.1%} (95% CI {low:.1%}-{high:.1%})")
+
+
+def _make_game(game: str | TwoPlayerGame, game_kwargs: Mapping[str, Any] | None) -> TwoPlayerGame:
+    if isinstance(game, TwoPlayerGame):
+        return game
+    if game not in GAMES:
+        raise ValueError(f"unknown game {game!r}; expected one of {sorted(GAMES)}")
+    cls, fixed = GAMES[game]
+    return cls(**fixed, **dict(game_kwargs or {}))
+
+
+def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games: int = 100,
+               seat_a: int | str = "alternate", seed: int = 0, deterministic: bool = True,
+               game_kwargs: Mapping[str, Any] | None = None,
+               progress: bool = False) -> MatchResult:
+    """Play ``n_games`` between two players and count outcomes from A's side.
+
+    :param game: game name or a built game.
+    :param player_a: first player.
+    :param player_b: second player.
+    :param n_games: number of games.
+    :param seat_a: A's seat: 0, 1, or ``"alternate"`` (symmetric games only; asymmetric games
+        need an explicit seat, e.g. 0 for the kicker).
+    :param seed: seed of the first game (game ``i`` uses ``seed + i``).
+    :param deterministic: snapshot and model players play their mean action.
+    :param game_kwargs: keyword arguments of the game when built by name.
+    :param progress: show a progress bar.
+    """
+    env = _make_game(game, game_kwargs)
+    if seat_a == "alternate" and env.roles != ("agent0", "agent1"):
+        raise ValueError(f"{env.name} is asymmetric: pass seat_a=0 ({env.roles[0]}) or "
+                         f"seat_a=1 ({env.roles[1]})")
+    if seat_a not in ("alternate", 0, 1):
+        raise ValueError(f"seat_a must be 0, 1 or 'alternate', got {seat_a!r}")
+    if int(n_games) < 1:
+        raise ValueError(f"n_games must be >= 1, got {n_games}")
+    seats_of_a = [seat_a] * n_games if seat_a != "alternate" else [i % 2 for i in range(n_games)]
+    players: dict[int, tuple[Any, Any]] = {}
+    for s in set(seats_of_a):
+        a = make_opponent(player_a, env.observation_spaces[s], env.action_spaces[s],
+                          deterministic=deterministic, seed=seed)
+        b = make_opponent(player_b, env.observation_spaces[1 - s], env.action_spaces[1 - s],
+                          deterministic=deterministic, seed=seed + 1)
+        players[s] = (a, b)
+    result = MatchResult()
+    games = range(n_games)
+    if progress:
+        from tqdm.auto import tqdm
+
+        games = tqdm(games, desc=f"{env.name} games", leave=False)
+    for i in games:
+        s = seats_of_a[i]
+        a, b = players[s]
+        seated = (a, b) if s == 0 else (b, a)
+        observations, _ = env.reset(seed=seed + i)
+        for p in seated:
+            p.reset()
+        while True:
+            actions = [p.act(o) for p, o in zip(seated, observations, strict=True)]
+            observations, terminated, truncated, infos = env.step(actions)
+            if terminated or truncated:
+                break
+        outcome = infos[s].get("outcome", "draw")
+        result.wins += outcome == "win"
+        result.draws += outcome == "draw"
+        result.losses += outcome == "loss"
+        result.episode_lengths.append(env.steps)
+    return result
+
+
+@dataclass
+class CrossPlayResult:
+    """Cross-play among players: ``wins[i, j]`` = games row ``i`` won against column ``j``."""
+
+    names: list[str]
+    wins: np.ndarray
+    draws: np.ndarray
+    games: np.ndarray
+
+    @property
+    def win_rates(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.games > 0, self.wins / self.games, np.nan)
+
+    def ratings(self) -> dict[str, float]:
+        """Elo ratings fitted from this matrix (see :func:`fit_elo`)."""
+        return fit_elo(self.names, self.wins, self.draws, self.games)
+
+
+def cross_play(game: str, players: Mapping[str, Any], n_games: int = 20, seed: int = 0,
+               deterministic: bool = True, game_kwargs: Mapping[str, Any] | None = None,
+               progress: bool = True) -> CrossPlayResult:
+    """Every pair of players plays ``n_games`` (seats alternate in symmetric games; in
+    asymmetric games each row plays seat 0 against every column on seat 1).
+
+    :param game: game name.
+    :param players: name -> player.
+    :param n_games: games per pair.
+    :param seed: first seed.
+    :param deterministic: snapshot and model players play their mean action.
+    :param game_kwargs: keyword arguments of the game.
+    :param progress: show a progress bar over pairs.
+    """
+    names = list(players)
+    k = len(names)
+    if k < 2:
+        raise ValueError("cross_play needs at least two players")
+    env = _make_game(game, game_kwargs)
+    symmetric = env.roles == ("agent0", "agent1")
+    wins, draws, games = (np.zeros((k, k)) for _ in range(3))
+    pairs = [(i, j) for i in range(k) for j in range(k)
+             if (i < j if symmetric else i != j)]
+    iterator: Any = pairs
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(pairs, desc="cross-play")
+    for i, j in iterator:
+        result = play_match(env, players[names[i]], players[names[j]], n_games=n_games,
+                            seat_a="alternate" if symmetric else 0, seed=seed,
+                            deterministic=deterministic)
+        wins[i, j] += result.wins
+        draws[i, j] += result.draws
+        games[i, j] += result.n
+        if symmetric:
+            wins[j, i] += result.losses
+            draws[j, i] += result.draws
+            games[j, i] += result.n
+    return CrossPlayResult(names, wins, draws, games)
+
+
+def fit_elo(names: list[str], wins: np.ndarray, draws: np.ndarray, games: np.ndarray,
+            iterations: int = 2000, learning_rate: float = 10.0,
+            prior_games: float = 1.0) -> dict[str, float]:
+    """Elo ratings maximising the Bradley-Terry likelihood of the matrix (draws count half).
+
+    A weak prior (``prior_games`` draws against an average player) keeps ratings finite for
+    players that won or lost everything. Ratings are centred on a mean of 1000.
+    """
+    k = len(names)
+    score = wins + 0.5 * draws
+    ratings = np.zeros(k)
+    scale = math.log(10) / 400
+    for _ in range(iterations):
+        diff = ratings[:, None] - ratings[None, :]
+        expected = 1.0 / (1.0 + np.exp(-scale * diff))
+        gradient = (score - games * expected).sum(axis=1)
+        gradient += prior_games * (0.5 - 1.0 / (1.0 + np.exp(-scale * ratings)))
+        ratings += learning_rate * gradient / max(games.sum(axis=1).max(), 1.0)
+        ratings -= ratings.mean()
+    return {name: float(1000 + r) for name, r in zip(names, ratings, strict=True)}
+
+
+def plot_cross_play(result: CrossPlayResult, path: str, title: str = "cross-play") -> str:
+    """Save the win-rate matrix as a PNG heatmap and return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rates = result.win_rates
+    fig, ax = plt.subplots(figsize=(1.0 + 0.8 * len(result.names), 0.8 + 0.7 * len(result.names)))
+    image = ax.imshow(rates, vmin=0, vmax=1, cmap="viridis")
+    ax.set_xticks(range(len(result.names)), result.names, rotation=45, ha="right")
+    ax.set_yticks(range(len(result.names)), result.names)
+    for (i, j), value in np.ndenumerate(rates):
+        if not np.isnan(value):
+            ax.text(j, i, f"{value:.2f}", ha="center", va="center", color="w", fontsize=8)
+    ax.set_xlabel("opponent")
+    ax.set_ylabel("player (win rate of row vs column)")
+    ax.set_title(title)
+    fig.colorbar(image, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
