@@ -1,0 +1,376 @@
+"""Opponents: whoever plays the other seat of a single-agent view.
+
+Every opponent follows the :class:`Opponent` protocol: a ``name`` (shown in
+``info["opponent"]``), ``reset()`` at every episode start and ``act(observation)`` on the raw,
+unnormalized observation of its seat.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from sb3_selfplay import store as _store
+from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, snapshot_id
+
+__all__ = [
+    "OPPONENT_KINDS",
+    "FrozenPolicy",
+    "Opponent",
+    "OpponentCache",
+    "PredictorOpponent",
+    "RandomOpponent",
+    "ZeroOpponent",
+    "make_opponent",
+]
+
+OPPONENT_KINDS = ("random", "zero")
+"""The opponent names :func:`make_opponent` understands besides snapshot files."""
+
+
+@runtime_checkable
+class Opponent(Protocol):
+    """The other seat's player as the single-agent view drives it."""
+
+    name: str
+    """Shown in ``info["opponent"]``, e.g. ``"main/v00000012"`` or ``"random"``."""
+
+    def reset(self) -> None:
+        """Called at every episode start (clears recurrent state)."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Map the seat's raw (unnormalized) single observation to an action."""
+
+
+class RandomOpponent:
+    """Uniformly random actions from the action space.
+
+    :param action_space: the seat's action space (copied, so its RNG is not shared)
+    :param seed: seed of the opponent's own RNG
+    """
+
+    name = "random"
+
+    def __init__(self, action_space: spaces.Space, seed: int | None = None) -> None:
+        self.action_space = copy.deepcopy(action_space)
+        self.action_space.seed(seed)
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Sample an action, ignoring the observation.
+
+        :param observation: ignored
+        :return: a random action
+        """
+        return np.asarray(self.action_space.sample())
+
+
+class ZeroOpponent:
+    """Always the zero action (clipped into the bounds); a body that does nothing.
+
+    :param action_space: the seat's action space
+    """
+
+    name = "zero"
+
+    def __init__(self, action_space: spaces.Space) -> None:
+        if isinstance(action_space, spaces.Box):
+            zero = np.zeros(action_space.shape, dtype=action_space.dtype)
+            self._action = np.clip(zero, action_space.low, action_space.high).astype(
+                action_space.dtype
+            )
+        elif isinstance(action_space, spaces.Discrete):
+            self._action = np.asarray(action_space.start, dtype=action_space.dtype)
+        elif isinstance(action_space, (spaces.MultiDiscrete, spaces.MultiBinary)):
+            self._action = np.zeros(action_space.shape, dtype=action_space.dtype)
+        else:
+            raise TypeError(f"ZeroOpponent: unsupported action space {type(action_space).__name__}")
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Return the zero action.
+
+        :param observation: ignored
+        :return: a copy of the zero action
+        """
+        return self._action.copy()
+
+
+class PredictorOpponent:
+    """Wraps anything with SB3's ``predict(obs, state, episode_start, deterministic)``.
+
+    The recurrent state and the ``episode_start`` flag are kept per episode. The observation is
+    passed as is: a model trained with ``VecNormalize`` must be given normalized inputs by the
+    caller (or use a snapshot and :class:`FrozenPolicy`, which normalizes itself).
+
+    :param model: an SB3 algorithm or policy, or any object with a compatible ``predict``
+    :param name: display name; default the model's ``name`` attribute or class name
+    :param deterministic: passed to ``predict``
+    """
+
+    def __init__(self, model: Any, name: str | None = None, deterministic: bool = False) -> None:
+        if not callable(getattr(model, "predict", None)):
+            raise TypeError(f"PredictorOpponent: {type(model).__name__} has no predict() method")
+        self.model = model
+        self.name = name or str(getattr(model, "name", None) or type(model).__name__)
+        self.deterministic = bool(deterministic)
+        self._state: Any = None
+        self._episode_start = True
+
+    def reset(self) -> None:
+        """Forget the recurrent state; the next ``act`` starts an episode."""
+        self._state = None
+        self._episode_start = True
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Predict an action, carrying the recurrent state.
+
+        :param observation: single observation
+        :return: the action
+        """
+        action, self._state = self.model.predict(
+            observation,
+            state=self._state,
+            episode_start=np.array([self._episode_start]),
+            deterministic=self.deterministic,
+        )
+        self._episode_start = False
+        return np.asarray(action)
+
+
+class FrozenPolicy:
+    """A snapshot playing a seat: CPU, no gradients, its own observation normalization.
+
+    Actions follow SB3's ``predict``: Box actions are clipped to the action-space bounds (or
+    unscaled when the policy squashes its output). An LSTM policy carries its state between
+    steps; :meth:`reset` zeroes it. Several ``FrozenPolicy`` objects may share one loaded
+    snapshot (each has its own recurrent state); they must not be used from several threads.
+
+    :param snapshot: a loaded :class:`~sb3_selfplay.store.Snapshot`
+    :param deterministic: use the distribution's mode instead of sampling
+    :param name: display name; default ``"<name>/v<version:08d>"``
+    """
+
+    def __init__(
+        self, snapshot: Snapshot, deterministic: bool = False, name: str | None = None
+    ) -> None:
+        self.snapshot = snapshot
+        self.policy = snapshot.policy
+        self.deterministic = bool(deterministic)
+        self.name = name or snapshot_id(snapshot.name, snapshot.version)
+        self.obs_stats: ObsStats | None = snapshot.obs_stats
+        self.observation_space = snapshot.observation_space
+        self.action_space = snapshot.action_space
+        self.recurrent = snapshot.recurrent
+        self._state: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._episode_starts = torch.zeros(1, dtype=torch.float32)
+        self.reset()
+
+    @property
+    def version(self) -> int:
+        """The snapshot version."""
+        return self.snapshot.version
+
+    @property
+    def timestep(self) -> int:
+        """The learner timestep when the snapshot was taken."""
+        return self.snapshot.timestep
+
+    def reset(self) -> None:
+        """Zero the LSTM state (and resample gSDE noise) for a new episode."""
+        if self.recurrent:
+            shape = self.policy.lstm_hidden_state_shape
+            self._state = (torch.zeros(shape), torch.zeros(shape))
+        if self.policy.use_sde:
+            self.policy.reset_noise(1)
+
+    def normalize(self, observation: np.ndarray) -> np.ndarray:
+        """Normalize a raw observation with the snapshot's own statistics.
+
+        :param observation: raw observation
+        :return: the normalized observation (unchanged when there are no statistics)
+        """
+        if self.obs_stats is None:
+            return np.asarray(observation)
+        return self.obs_stats.normalize(np.asarray(observation))
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Act on a raw single observation.
+
+        :param observation: raw (unnormalized) observation of this seat
+        :return: the action, shaped like the action space
+        """
+        observation = np.asarray(observation)
+        expected = tuple(self.observation_space.shape or ())
+        if observation.shape != expected:
+            raise ValueError(
+                f"FrozenPolicy {self.name}: observation shape {observation.shape} does not "
+                f"match the snapshot's observation space shape {expected}"
+            )
+        obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
+        with torch.no_grad():
+            if self.recurrent:
+                distribution, self._state = self.policy.get_distribution(
+                    obs_tensor, self._state, self._episode_starts
+                )
+            else:
+                distribution = self.policy.get_distribution(obs_tensor)
+            actions = distribution.get_actions(deterministic=self.deterministic)
+        action = actions.cpu().numpy().reshape((-1, *(self.action_space.shape or ())))
+        if isinstance(self.action_space, spaces.Box):
+            if self.policy.squash_output:
+                action = self.policy.unscale_action(action)
+            else:
+                action = np.clip(action, self.action_space.low, self.action_space.high)
+        return action[0]
+
+
+class OpponentCache:
+    """Bounded LRU of loaded snapshots, keyed by file path and modification time.
+
+    ``get`` returns a fresh :class:`FrozenPolicy` (fresh recurrent state) around a shared
+    loaded policy, so the same file is read and rebuilt once while it stays in the cache.
+
+    :param max_size: how many loaded snapshots to keep
+    :param observation_space: if given, every snapshot's observation space must match
+    :param action_space: if given, every snapshot's action space must match
+    """
+
+    def __init__(
+        self,
+        max_size: int = 16,
+        observation_space: spaces.Space | None = None,
+        action_space: spaces.Space | None = None,
+    ) -> None:
+        if int(max_size) < 1:
+            raise ValueError(f"OpponentCache: max_size must be >= 1, got {max_size}")
+        self.max_size = int(max_size)
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self._entries: OrderedDict[tuple[str, int, int], Snapshot] = OrderedDict()
+        self.loads = 0
+        self.hits = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def clear(self) -> None:
+        """Drop every cached snapshot."""
+        self._entries.clear()
+
+    def snapshot(self, path: str | os.PathLike[str]) -> Snapshot:
+        """The loaded snapshot at ``path``, from the cache when it is unchanged on disk.
+
+        :param path: snapshot file
+        :return: the loaded snapshot (shared; do not modify)
+        :raises SnapshotError: if the file is missing, corrupt or mismatched
+        """
+        path = Path(path)
+        try:
+            stat = path.stat()
+        except OSError as exc:
+            raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
+        key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+        snapshot = self._entries.get(key)
+        if snapshot is not None:
+            self._entries.move_to_end(key)
+            self.hits += 1
+            return snapshot
+        snapshot = _store.load_snapshot(
+            path,
+            expected_observation_space=self.observation_space,
+            expected_action_space=self.action_space,
+        )
+        self.loads += 1
+        self._entries[key] = snapshot
+        while len(self._entries) > self.max_size:
+            self._entries.popitem(last=False)
+        return snapshot
+
+    def get(
+        self, path: str | os.PathLike[str], deterministic: bool = False, name: str | None = None
+    ) -> FrozenPolicy:
+        """A new :class:`FrozenPolicy` for the snapshot at ``path``.
+
+        :param path: snapshot file
+        :param deterministic: see :class:`FrozenPolicy`
+        :param name: display name; default ``"<name>/v<version:08d>"`` from the header
+        :return: the opponent
+        :raises SnapshotError: if the file is missing, corrupt or mismatched
+        """
+        return FrozenPolicy(self.snapshot(path), deterministic=deterministic, name=name)
+
+
+def make_opponent(
+    spec: Any,
+    observation_space: spaces.Space,
+    action_space: spaces.Space,
+    *,
+    deterministic: bool = False,
+    seed: int | None = None,
+    cache: OpponentCache | None = None,
+) -> Opponent:
+    """Build an opponent from a specification.
+
+    :param spec: ``"random"``, ``"zero"``, the path of a snapshot file, a loaded
+        :class:`~sb3_selfplay.store.Snapshot`, an object already following :class:`Opponent`,
+        or an object with SB3's ``predict``. (A snapshot *directory* is a source for
+        :class:`~sb3_selfplay.sampling.OpponentSampler`, not a single opponent.)
+    :param observation_space: the seat's observation space (snapshots are checked against it)
+    :param action_space: the seat's action space
+    :param deterministic: for snapshot and ``predict`` opponents
+    :param seed: for the random opponent
+    :param cache: load snapshot files through this cache
+    :return: the opponent
+    :raises ValueError: for an unknown string or a directory
+    :raises SnapshotError: for a bad or mismatched snapshot file
+    """
+    if isinstance(spec, (str, os.PathLike)):
+        text = os.fspath(spec)
+        if text == "random":
+            return RandomOpponent(action_space, seed=seed)
+        if text == "zero":
+            return ZeroOpponent(action_space)
+        path = Path(text)
+        if path.is_dir():
+            raise ValueError(
+                f"opponent {text!r} is a snapshot directory; sample from it with "
+                "sb3_selfplay.sampling.OpponentSampler"
+            )
+        if path.is_file():
+            if cache is not None:
+                snapshot = cache.snapshot(path)
+                _store.check_spaces(snapshot.info, observation_space, action_space)
+            else:
+                snapshot = _store.load_snapshot(
+                    path,
+                    expected_observation_space=observation_space,
+                    expected_action_space=action_space,
+                )
+            return FrozenPolicy(snapshot, deterministic=deterministic)
+        raise ValueError(
+            f"unknown opponent {text!r}: expected one of {list(OPPONENT_KINDS)}, "
+            "the path of a snapshot file, or an object with predict()"
+        )
+    if isinstance(spec, Snapshot):
+        _store.check_spaces(spec.info, observation_space, action_space)
+        return FrozenPolicy(spec, deterministic=deterministic)
+    if isinstance(spec, Opponent):
+        return spec
+    if callable(getattr(spec, "predict", None)):
+        return PredictorOpponent(spec, deterministic=deterministic)
+    raise TypeError(
+        f"cannot make an opponent from {type(spec).__name__}: expected one of "
+        f"{list(OPPONENT_KINDS)}, a snapshot file path, or an object with predict()"
+    )

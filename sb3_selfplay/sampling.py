@@ -1,0 +1,206 @@
+"""Opponent sampling from a snapshot store (Bansal et al. 2018, section 5.2).
+
+At every episode start a pool member (store subfolder) is drawn uniformly, then a version
+uniformly among its existing versions in ``[delta * v, v]`` where ``v`` is the member's newest
+version: ``delta = 1`` plays the latest snapshot only, ``delta = 0`` the whole history.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import warnings
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
+from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
+
+__all__ = ["OpponentSampler", "validate_delta"]
+
+_logger = logging.getLogger(__name__)
+
+
+def validate_delta(delta: float) -> float:
+    """Check an opponent-sampling threshold.
+
+    :param delta: the threshold
+    :return: ``delta`` as a float
+    :raises ValueError: unless ``0 <= delta <= 1``
+    """
+    try:
+        value = float(delta)
+    except (TypeError, ValueError):
+        raise ValueError(f"delta must be a number in [0, 1], got {delta!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(
+            f"delta must be in [0, 1] (1 = latest snapshot only, 0 = whole history), got {delta!r}"
+        )
+    return value
+
+
+class OpponentSampler:
+    """Draws an opponent from a snapshot directory at every episode start.
+
+    Bad snapshots (corrupt, truncated, foreign, or with mismatched spaces) are skipped with a
+    ``warnings.warn`` naming the file and never retried; sampling never raises because of one.
+    While the store has no usable snapshot the initial opponent plays (logged once).
+
+    :param root: the snapshot store directory (may not exist yet)
+    :param delta: sampling threshold in ``[0, 1]``
+    :param initial_opponent: what plays while the store is empty (see
+        :func:`~sb3_selfplay.opponents.make_opponent`)
+    :param cache_size: how many loaded snapshots to keep in memory
+    :param observation_space: the seat's observation space (snapshots must match it)
+    :param action_space: the seat's action space (snapshots must match it)
+    :param names: restrict sampling to these pool members; default every member in the store
+    :param deterministic: whether snapshot opponents act deterministically
+    :param seed: seed of the generator used when :meth:`sample` gets no ``rng``, and of the
+        random initial opponent
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        delta: float = 0.5,
+        initial_opponent: Any = "random",
+        cache_size: int = 16,
+        *,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        names: Iterable[str] | None = None,
+        deterministic: bool = False,
+        seed: int | None = None,
+    ) -> None:
+        self.store = SnapshotStore(root)
+        self._delta = validate_delta(delta)
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.names = None if names is None else [str(name) for name in names]
+        if self.names is not None:
+            for name in self.names:
+                self.store.path(name, 1)  # validates the name
+            if not self.names:
+                raise ValueError("OpponentSampler: names must not be empty (use None for all)")
+        self.deterministic = bool(deterministic)
+        self.cache = OpponentCache(cache_size, observation_space, action_space)
+        try:
+            self.initial_opponent: Opponent = make_opponent(
+                initial_opponent,
+                observation_space,
+                action_space,
+                deterministic=self.deterministic,
+                seed=seed,
+                cache=self.cache,
+            )
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"OpponentSampler: invalid initial_opponent: {exc}") from exc
+        self._rng = np.random.default_rng(seed)
+        self._bad: set[str] = set()
+        self._logged_empty = False
+        self.last_opponent_name: str | None = None
+        self.last_opponent_member: str | None = None
+        self.last_opponent_version: int | None = None
+        self.last_opponent_timestep: int | None = None
+        self.last_opponent_path: Path | None = None
+
+    @property
+    def root(self) -> Path:
+        """The snapshot store directory."""
+        return self.store.root
+
+    @property
+    def delta(self) -> float:
+        """The sampling threshold in ``[0, 1]``."""
+        return self._delta
+
+    @delta.setter
+    def delta(self, value: float) -> None:
+        self._delta = validate_delta(value)
+
+    @property
+    def bad_files(self) -> frozenset[str]:
+        """Snapshot files that failed to load and are no longer drawn."""
+        return frozenset(self._bad)
+
+    def pool(self) -> dict[str, list[int]]:
+        """The members that can be drawn now and their usable versions (ascending).
+
+        :return: member name -> versions, only members with at least one usable version
+        """
+        members = self.store.names() if self.names is None else self.names
+        pool = {}
+        for member in members:
+            versions = [
+                version
+                for version in self.store.versions(member)
+                if str(self.store.path(member, version)) not in self._bad
+            ]
+            if versions:
+                pool[member] = versions
+        return pool
+
+    def eligible_versions(self, versions: list[int]) -> list[int]:
+        """The versions in ``[delta * v, v]`` where ``v`` is the newest.
+
+        :param versions: a member's usable versions, ascending
+        :return: the drawable subset
+        """
+        threshold = self._delta * versions[-1]
+        return [version for version in versions if version >= threshold]
+
+    def sample(self, rng: np.random.Generator | None = None) -> Opponent:
+        """Draw the opponent for the next episode.
+
+        :param rng: random generator (e.g. the env's ``np_random``); default the sampler's own
+        :return: a fresh opponent (the caller still calls its ``reset()``); snapshot opponents
+            are named ``"<member>/v<version:08d>"``
+        """
+        rng = self._rng if rng is None else rng
+        while True:
+            pool = self.pool()
+            if not pool:
+                return self._initial()
+            members = sorted(pool)
+            member = members[int(rng.integers(len(members)))]
+            eligible = self.eligible_versions(pool[member])
+            version = eligible[int(rng.integers(len(eligible)))]
+            path = self.store.path(member, version)
+            try:
+                opponent = self.cache.get(
+                    path, deterministic=self.deterministic, name=snapshot_id(member, version)
+                )
+            except SnapshotError as exc:
+                self._bad.add(str(path))
+                warnings.warn(
+                    f"OpponentSampler: skipping unusable snapshot {path}: {exc}", stacklevel=2
+                )
+                continue
+            self.last_opponent_name = opponent.name
+            self.last_opponent_member = member
+            self.last_opponent_version = version
+            self.last_opponent_timestep = opponent.timestep
+            self.last_opponent_path = path
+            return opponent
+
+    def _initial(self) -> Opponent:
+        """The initial opponent, logging the first time the store is found empty."""
+        if not self._logged_empty:
+            self._logged_empty = True
+            where = "" if self.names is None else f" for members {self.names}"
+            _logger.info(
+                "no usable snapshots in %s%s yet; playing the initial opponent %r",
+                self.root,
+                where,
+                self.initial_opponent.name,
+            )
+        self.last_opponent_name = self.initial_opponent.name
+        self.last_opponent_member = None
+        self.last_opponent_version = None
+        self.last_opponent_timestep = None
+        self.last_opponent_path = None
+        return self.initial_opponent

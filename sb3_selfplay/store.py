@@ -1,0 +1,1029 @@
+"""Snapshot store: frozen copies of a learner's policy, one safetensors file each.
+
+Layout::
+
+    root/
+      main/                        # one folder per policy name (a pool member, a role, ...)
+        v00000001.safetensors
+        v00000002.safetensors
+        .v00000003.<random>.tmp    # a write in progress; ignored by every listing
+
+A snapshot file is a plain safetensors file. Its tensors are the policy ``state_dict`` (CPU,
+keys prefixed ``policy.``) and, when the learner normalized observations, the running mean and
+variance (``obs_rms.mean``, ``obs_rms.var``, float64). Its header metadata (str -> str) holds:
+
+* ``format``: ``"sb3_selfplay.snapshot"``;
+* ``format_version``: ``"1"``;
+* ``snapshot``: a JSON object with ``name``, ``version``, ``timestep``, ``created`` (Unix time),
+  ``policy_class`` (a key of :data:`POLICY_CLASSES`), ``policy_kwargs`` (JSON; classes by
+  allowlisted name), ``observation_space`` and ``action_space`` (JSON), and ``obs_rms``
+  (``null`` or ``{"count", "clip_obs", "epsilon", "shape"}``).
+
+Writes are atomic: the bytes go to a hidden temp file in the same folder, are fsynced, and are
+hard-linked to the final name, which fails if that name exists (nothing is ever overwritten).
+Loads never unpickle anything: only safetensors and JSON are parsed, and only classes from
+explicit allowlists are instantiated.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import re
+import struct
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from safetensors.torch import load as _safetensors_load
+from safetensors.torch import save as _safetensors_save
+from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor
+
+from sb3_selfplay.policies import ReLUEmbedding
+
+__all__ = [
+    "ACTIVATION_FUNCTIONS",
+    "DEFAULT_NAME",
+    "FEATURES_EXTRACTORS",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "POLICY_CLASSES",
+    "ObsStats",
+    "Snapshot",
+    "SnapshotError",
+    "SnapshotInfo",
+    "SnapshotStore",
+    "check_spaces",
+    "load_snapshot",
+    "read_info",
+    "snapshot_id",
+]
+
+FORMAT = "sb3_selfplay.snapshot"
+FORMAT_VERSION = 1
+DEFAULT_NAME = "main"
+SUFFIX = ".safetensors"
+
+POLICY_CLASSES: dict[str, type[ActorCriticPolicy]] = {
+    "ActorCriticPolicy": ActorCriticPolicy,
+    "RecurrentActorCriticPolicy": RecurrentActorCriticPolicy,
+}
+"""Policy classes a snapshot may name: PPO ``"MlpPolicy"`` and RecurrentPPO ``"MlpLstmPolicy"``."""
+
+ACTIVATION_FUNCTIONS: dict[str, type[torch.nn.Module]] = {
+    "Tanh": torch.nn.Tanh,
+    "ReLU": torch.nn.ReLU,
+    "ELU": torch.nn.ELU,
+    "LeakyReLU": torch.nn.LeakyReLU,
+    "SiLU": torch.nn.SiLU,
+    "GELU": torch.nn.GELU,
+    "Sigmoid": torch.nn.Sigmoid,
+    "Identity": torch.nn.Identity,
+}
+"""Activation functions a snapshot may name."""
+
+FEATURES_EXTRACTORS: dict[str, type[torch.nn.Module]] = {
+    "FlattenExtractor": FlattenExtractor,
+    "ReLUEmbedding": ReLUEmbedding,
+}
+"""Features extractors a snapshot may name."""
+
+_COMMON_KWARGS = frozenset(
+    {
+        "net_arch",
+        "activation_fn",
+        "ortho_init",
+        "use_sde",
+        "log_std_init",
+        "full_std",
+        "use_expln",
+        "squash_output",
+        "features_extractor_class",
+        "features_extractor_kwargs",
+        "share_features_extractor",
+        "normalize_images",
+    }
+)
+_RECURRENT_KWARGS = frozenset(
+    {"lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm", "lstm_kwargs"}
+)
+_ALLOWED_KWARGS: dict[str, frozenset[str]] = {
+    "ActorCriticPolicy": _COMMON_KWARGS,
+    "RecurrentActorCriticPolicy": _COMMON_KWARGS | _RECURRENT_KWARGS,
+}
+
+_FILE_RE = re.compile(r"^v(\d{8,})" + re.escape(SUFFIX) + r"$")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
+_MAX_HEADER_BYTES = 100 * 1024 * 1024
+_POLICY_PREFIX = "policy."
+_MEAN_KEY = "obs_rms.mean"
+_VAR_KEY = "obs_rms.var"
+_AUTO_VERSION_TRIES = 100
+
+PathLike = str | os.PathLike[str]
+SnapshotRef = PathLike | tuple[str, int]
+
+
+class SnapshotError(ValueError):
+    """A snapshot cannot be written or read: corrupt, truncated, foreign, or not rebuildable."""
+
+
+def snapshot_id(name: str, version: int) -> str:
+    """The display id of a snapshot, e.g. ``"main/v00000012"``.
+
+    :param name: policy name (store subfolder)
+    :param version: snapshot version
+    :return: ``"<name>/v<version:08d>"``
+    """
+    return f"{name}/v{int(version):08d}"
+
+
+@dataclass(frozen=True)
+class ObsStats:
+    """Observation-normalization statistics, exactly as SB3's ``VecNormalize`` applies them.
+
+    :param mean: running mean (float64)
+    :param var: running variance (float64)
+    :param count: number of samples behind the statistics
+    :param clip_obs: normalized observations are clipped to ``[-clip_obs, clip_obs]``
+    :param epsilon: added to the variance before the square root
+    """
+
+    mean: np.ndarray
+    var: np.ndarray
+    count: float
+    clip_obs: float = 10.0
+    epsilon: float = 1e-8
+
+    def normalize(self, observation: np.ndarray) -> np.ndarray:
+        """Normalize an observation like ``VecNormalize.normalize_obs`` (without updating).
+
+        :param observation: raw observation, shape ``mean.shape`` (or batched)
+        :return: ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)`` as float32
+        """
+        normalized = np.clip(
+            (observation - self.mean) / np.sqrt(self.var + self.epsilon),
+            -self.clip_obs,
+            self.clip_obs,
+        )
+        return normalized.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class SnapshotInfo:
+    """What a snapshot's header says, read without loading the weights.
+
+    :param path: the snapshot file
+    :param name: policy name recorded at save time
+    :param version: snapshot version
+    :param timestep: learner timestep when the snapshot was taken
+    :param created: Unix time of the save
+    :param policy_class: key of :data:`POLICY_CLASSES`
+    :param policy_kwargs: constructor kwargs in their JSON form (classes by name)
+    :param observation_space: the policy's observation space
+    :param action_space: the policy's action space
+    :param has_obs_stats: whether observation-normalization statistics are stored
+    :param format_version: snapshot format version
+    """
+
+    path: Path
+    name: str
+    version: int
+    timestep: int
+    created: float
+    policy_class: str
+    policy_kwargs: dict[str, Any]
+    observation_space: spaces.Space
+    action_space: spaces.Space
+    has_obs_stats: bool
+    format_version: int = FORMAT_VERSION
+
+    @property
+    def id(self) -> str:
+        """``"<name>/v<version:08d>"``."""
+        return snapshot_id(self.name, self.version)
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether the policy is recurrent (an LSTM)."""
+        return self.policy_class == "RecurrentActorCriticPolicy"
+
+
+@dataclass
+class Snapshot:
+    """A loaded snapshot: the rebuilt policy (CPU, eval mode) and its statistics.
+
+    :param policy: the rebuilt SB3 policy
+    :param info: the header information
+    :param obs_stats: the learner's observation statistics at save time, or ``None``
+    """
+
+    policy: ActorCriticPolicy
+    info: SnapshotInfo
+    obs_stats: ObsStats | None = field(default=None)
+
+    @property
+    def path(self) -> Path:
+        """The snapshot file."""
+        return self.info.path
+
+    @property
+    def name(self) -> str:
+        """The policy name recorded at save time."""
+        return self.info.name
+
+    @property
+    def version(self) -> int:
+        """The snapshot version."""
+        return self.info.version
+
+    @property
+    def timestep(self) -> int:
+        """The learner timestep at save time."""
+        return self.info.timestep
+
+    @property
+    def observation_space(self) -> spaces.Space:
+        """The policy's observation space."""
+        return self.info.observation_space
+
+    @property
+    def action_space(self) -> spaces.Space:
+        """The policy's action space."""
+        return self.info.action_space
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether the policy is recurrent (an LSTM)."""
+        return self.info.recurrent
+
+
+# --------------------------------------------------------------------------------------------
+# JSON encoding of spaces and kwargs
+
+
+def _encode_floats(values: np.ndarray) -> list[Any]:
+    """Flatten an array to a strict-JSON list (non-finite values as strings)."""
+    out: list[Any] = []
+    for value in np.asarray(values, dtype=np.float64).reshape(-1).tolist():
+        if math.isfinite(value):
+            out.append(value)
+        elif math.isnan(value):
+            out.append("nan")
+        else:
+            out.append("inf" if value > 0 else "-inf")
+    return out
+
+
+def _decode_floats(values: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """Inverse of :func:`_encode_floats`."""
+    if not isinstance(values, list):
+        raise ValueError(f"{what} must be a list")
+    decoded = []
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise ValueError(f"{what} holds a non-number {value!r}")
+        if isinstance(value, str) and value not in ("inf", "-inf", "nan"):
+            raise ValueError(f"{what} holds an invalid string {value!r}")
+        decoded.append(float(value))
+    array = np.asarray(decoded, dtype=np.float64)
+    if array.size != int(np.prod(shape)):
+        raise ValueError(f"{what} has {array.size} values for shape {shape}")
+    return array.reshape(shape)
+
+
+def space_to_json(space: spaces.Space) -> dict[str, Any]:
+    """Describe a gymnasium space in JSON.
+
+    :param space: a ``Box``, ``Discrete``, ``MultiDiscrete`` or ``MultiBinary`` space
+    :return: a JSON-serializable dict
+    :raises SnapshotError: for other space types
+    """
+    if isinstance(space, spaces.Box):
+        return {
+            "type": "Box",
+            "shape": [int(n) for n in space.shape],
+            "dtype": np.dtype(space.dtype).name,
+            "low": _encode_floats(space.low),
+            "high": _encode_floats(space.high),
+        }
+    if isinstance(space, spaces.Discrete):
+        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
+    if isinstance(space, spaces.MultiDiscrete):
+        return {"type": "MultiDiscrete", "nvec": np.asarray(space.nvec).tolist()}
+    if isinstance(space, spaces.MultiBinary):
+        return {"type": "MultiBinary", "n": np.asarray(space.n).tolist()}
+    raise SnapshotError(
+        f"cannot store a space of type {type(space).__name__}: "
+        "only Box, Discrete, MultiDiscrete and MultiBinary are supported"
+    )
+
+
+def space_from_json(data: Any) -> spaces.Space:
+    """Rebuild a space described by :func:`space_to_json`.
+
+    :param data: the JSON description
+    :return: the gymnasium space
+    :raises ValueError: if the description is invalid
+    """
+    if not isinstance(data, dict):
+        raise ValueError("a space description must be a JSON object")
+    kind = data.get("type")
+    if kind == "Box":
+        shape = tuple(int(n) for n in data["shape"])
+        dtype = np.dtype(str(data["dtype"]))
+        if dtype.kind not in "fiub":
+            raise ValueError(f"Box dtype {dtype} is not numeric")
+        low = _decode_floats(data["low"], shape, "Box low")
+        high = _decode_floats(data["high"], shape, "Box high")
+        return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), shape=shape, dtype=dtype)
+    if kind == "Discrete":
+        return spaces.Discrete(int(data["n"]), start=int(data.get("start", 0)))
+    if kind == "MultiDiscrete":
+        return spaces.MultiDiscrete(np.asarray(data["nvec"], dtype=np.int64))
+    if kind == "MultiBinary":
+        n = data["n"]
+        return spaces.MultiBinary([int(k) for k in n] if isinstance(n, list) else int(n))
+    raise ValueError(f"unknown space type {kind!r}")
+
+
+def _space_summary(space: spaces.Space | None) -> str:
+    """Short human description of a space for error messages."""
+    if space is None:
+        return "None"
+    if isinstance(space, spaces.Discrete):
+        return f"Discrete({int(space.n)})"
+    return f"{type(space).__name__}(shape={tuple(space.shape or ())})"
+
+
+def _spaces_match(expected: spaces.Space, found: spaces.Space) -> bool:
+    """Whether two spaces have the same type and shape (bounds are not compared)."""
+    if type(expected) is not type(found):
+        return False
+    if isinstance(expected, spaces.Discrete):
+        return int(expected.n) == int(found.n)
+    return tuple(expected.shape or ()) == tuple(found.shape or ())
+
+
+def check_spaces(
+    info: SnapshotInfo,
+    expected_observation_space: spaces.Space | None = None,
+    expected_action_space: spaces.Space | None = None,
+) -> None:
+    """Check a snapshot's spaces against the spaces of the seat it should play.
+
+    Type and shape are compared (and ``n`` for ``Discrete``); bounds are not.
+
+    :param info: the snapshot's header information
+    :param expected_observation_space: the seat's observation space, or ``None`` to skip
+    :param expected_action_space: the seat's action space, or ``None`` to skip
+    :raises SnapshotError: naming the file, expected and found spaces on a mismatch
+    """
+    for what, expected, found in (
+        ("observation", expected_observation_space, info.observation_space),
+        ("action", expected_action_space, info.action_space),
+    ):
+        if expected is not None and not _spaces_match(expected, found):
+            raise SnapshotError(
+                f"snapshot {info.path}: {what} space mismatch: expected "
+                f"{_space_summary(expected)}, found {_space_summary(found)}"
+            )
+
+
+def _check_json_value(value: Any, where: str) -> Any:
+    """Return ``value`` in plain JSON form, or raise naming what cannot be stored."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        if not math.isfinite(float(value)):
+            raise SnapshotError(f"cannot store non-finite policy kwarg {where}={value!r}")
+        return float(value)
+    if isinstance(value, (list, tuple)):
+        return [_check_json_value(item, f"{where}[{i}]") for i, item in enumerate(value)]
+    if isinstance(value, Mapping):
+        out = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise SnapshotError(f"cannot store policy kwarg {where}: key {key!r} is not a str")
+            out[key] = _check_json_value(item, f"{where}.{key}")
+        return out
+    raise SnapshotError(
+        f"cannot store policy kwarg {where}={value!r} (type {type(value).__name__}): "
+        "only JSON values (numbers, strings, bools, lists, dicts) are supported"
+    )
+
+
+def _name_in(cls: Any, allowlist: Mapping[str, type], what: str) -> str:
+    """The allowlisted name of ``cls`` (exact class identity)."""
+    for key, allowed in allowlist.items():
+        if cls is allowed:
+            return key
+    raise SnapshotError(
+        f"cannot store {what}={getattr(cls, '__name__', cls)!r}: not in the allowlist "
+        f"{sorted(allowlist)}"
+    )
+
+
+def _policy_class_name(policy: torch.nn.Module) -> str:
+    """The allowlisted name of the policy's exact class."""
+    return _name_in(type(policy), POLICY_CLASSES, "policy class")
+
+
+def policy_kwargs_to_json(policy: ActorCriticPolicy) -> dict[str, Any]:
+    """The constructor kwargs that rebuild ``policy``, in JSON form.
+
+    The optimizer is not stored: a snapshot is for inference, its rebuilt policy gets SB3's
+    default optimizer.
+
+    :param policy: an ``ActorCriticPolicy`` or ``RecurrentActorCriticPolicy``
+    :return: kwargs with classes replaced by allowlisted names
+    :raises SnapshotError: if something cannot be represented
+    """
+    class_name = _policy_class_name(policy)
+    kwargs: dict[str, Any] = {
+        "net_arch": _check_json_value(policy.net_arch, "net_arch"),
+        "activation_fn": _name_in(policy.activation_fn, ACTIVATION_FUNCTIONS, "activation_fn"),
+        "ortho_init": bool(policy.ortho_init),
+        "use_sde": bool(policy.use_sde),
+        "log_std_init": _check_json_value(float(policy.log_std_init), "log_std_init"),
+        "features_extractor_class": _name_in(
+            policy.features_extractor_class, FEATURES_EXTRACTORS, "features_extractor_class"
+        ),
+        "features_extractor_kwargs": _check_json_value(
+            dict(policy.features_extractor_kwargs or {}), "features_extractor_kwargs"
+        ),
+        "share_features_extractor": bool(policy.share_features_extractor),
+        "normalize_images": bool(policy.normalize_images),
+    }
+    if policy.dist_kwargs:
+        for key in ("full_std", "use_expln", "squash_output"):
+            if key in policy.dist_kwargs:
+                kwargs[key] = bool(policy.dist_kwargs[key])
+    if class_name == "RecurrentActorCriticPolicy":
+        lstm = policy.lstm_actor
+        kwargs.update(
+            lstm_hidden_size=int(lstm.hidden_size),
+            n_lstm_layers=int(lstm.num_layers),
+            shared_lstm=bool(policy.shared_lstm),
+            enable_critic_lstm=bool(policy.enable_critic_lstm),
+            lstm_kwargs=_check_json_value(dict(policy.lstm_kwargs or {}), "lstm_kwargs"),
+        )
+    return kwargs
+
+
+def policy_kwargs_from_json(class_name: str, data: Any) -> dict[str, Any]:
+    """Turn stored kwargs back into constructor kwargs (names -> allowlisted classes).
+
+    :param class_name: key of :data:`POLICY_CLASSES`
+    :param data: the JSON kwargs
+    :return: constructor kwargs
+    :raises ValueError: on unknown keys or names
+    """
+    if not isinstance(data, dict):
+        raise ValueError("policy_kwargs must be a JSON object")
+    unknown = sorted(set(data) - _ALLOWED_KWARGS[class_name])
+    if unknown:
+        raise ValueError(f"unknown policy kwargs {unknown} for {class_name}")
+    kwargs = dict(data)
+    if "activation_fn" in kwargs:
+        name = kwargs["activation_fn"]
+        if name not in ACTIVATION_FUNCTIONS:
+            raise ValueError(
+                f"activation_fn {name!r} is not in the allowlist {sorted(ACTIVATION_FUNCTIONS)}"
+            )
+        kwargs["activation_fn"] = ACTIVATION_FUNCTIONS[name]
+    if "features_extractor_class" in kwargs:
+        name = kwargs["features_extractor_class"]
+        if name not in FEATURES_EXTRACTORS:
+            raise ValueError(
+                f"features_extractor_class {name!r} is not in the allowlist "
+                f"{sorted(FEATURES_EXTRACTORS)}"
+            )
+        kwargs["features_extractor_class"] = FEATURES_EXTRACTORS[name]
+    return kwargs
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+
+
+def _parse_header(blob: bytes, path: Path) -> dict[str, Any]:
+    """Parse the safetensors header of ``blob`` (the first bytes of the file, at least)."""
+    if len(blob) < 8:
+        raise SnapshotError(
+            f"snapshot {path}: file too short ({len(blob)} bytes) to be safetensors"
+        )
+    (header_len,) = struct.unpack("<Q", blob[:8])
+    if header_len == 0 or header_len > _MAX_HEADER_BYTES or 8 + header_len > len(blob):
+        raise SnapshotError(
+            f"snapshot {path}: not a safetensors file or truncated "
+            f"(header length {header_len}, file has {len(blob)} bytes)"
+        )
+    try:
+        header = json.loads(blob[8 : 8 + header_len].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SnapshotError(f"snapshot {path}: corrupt safetensors header ({exc})") from exc
+    if not isinstance(header, dict):
+        raise SnapshotError(f"snapshot {path}: corrupt safetensors header (not an object)")
+    return header
+
+
+def _info_from_header(header: dict[str, Any], path: Path) -> SnapshotInfo:
+    """Validate the metadata of a parsed header and build the :class:`SnapshotInfo`."""
+    meta = header.get("__metadata__")
+    if not isinstance(meta, dict):
+        raise SnapshotError(f"snapshot {path}: no sb3_selfplay metadata in the safetensors header")
+    if meta.get("format") != FORMAT:
+        raise SnapshotError(
+            f"snapshot {path}: not an sb3_selfplay snapshot (format {meta.get('format')!r})"
+        )
+    found_version = meta.get("format_version")
+    if found_version != str(FORMAT_VERSION):
+        raise SnapshotError(
+            f"snapshot {path}: unsupported format version {found_version!r} "
+            f"(this sb3_selfplay reads version {FORMAT_VERSION})"
+        )
+    try:
+        data = json.loads(meta["snapshot"])
+    except (KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise SnapshotError(f"snapshot {path}: missing or corrupt 'snapshot' metadata") from exc
+    if not isinstance(data, dict):
+        raise SnapshotError(f"snapshot {path}: 'snapshot' metadata is not a JSON object")
+    class_name = data.get("policy_class")
+    if class_name not in POLICY_CLASSES:
+        raise SnapshotError(
+            f"snapshot {path}: unknown policy class {class_name!r} "
+            f"(allowed: {sorted(POLICY_CLASSES)})"
+        )
+    try:
+        obs_rms = data["obs_rms"]
+        if obs_rms is not None and not isinstance(obs_rms, dict):
+            raise ValueError("obs_rms must be null or an object")
+        policy_kwargs = data["policy_kwargs"]
+        policy_kwargs_from_json(class_name, policy_kwargs)  # validate now, fail early
+        return SnapshotInfo(
+            path=path,
+            name=str(data["name"]),
+            version=int(data["version"]),
+            timestep=int(data["timestep"]),
+            created=float(data["created"]),
+            policy_class=class_name,
+            policy_kwargs=policy_kwargs,
+            observation_space=space_from_json(data["observation_space"]),
+            action_space=space_from_json(data["action_space"]),
+            has_obs_stats=obs_rms is not None,
+            format_version=FORMAT_VERSION,
+        )
+    except KeyError as exc:
+        raise SnapshotError(f"snapshot {path}: missing metadata key {exc}") from exc
+    except (TypeError, ValueError) as exc:
+        raise SnapshotError(f"snapshot {path}: invalid metadata ({exc})") from exc
+
+
+def read_info(path: PathLike) -> SnapshotInfo:
+    """Read a snapshot's header only (no weights are loaded).
+
+    :param path: the snapshot file
+    :return: the header information
+    :raises SnapshotError: if the file is missing, corrupt, truncated or foreign
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            prefix = handle.read(8)
+            if len(prefix) == 8:
+                (header_len,) = struct.unpack("<Q", prefix)
+                if 0 < header_len <= _MAX_HEADER_BYTES:
+                    prefix += handle.read(header_len)
+    except OSError as exc:
+        raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
+    return _info_from_header(_parse_header(prefix, path), path)
+
+
+def _obs_stats_from(
+    data: dict[str, Any], tensors: dict[str, torch.Tensor], path: Path
+) -> ObsStats | None:
+    """Build the :class:`ObsStats` from the metadata and tensors, or ``None``."""
+    obs_rms = data["obs_rms"]
+    if obs_rms is None:
+        return None
+    try:
+        mean = tensors[_MEAN_KEY].numpy().astype(np.float64)
+        var = tensors[_VAR_KEY].numpy().astype(np.float64)
+        stats = ObsStats(
+            mean=mean,
+            var=var,
+            count=float(obs_rms["count"]),
+            clip_obs=float(obs_rms["clip_obs"]),
+            epsilon=float(obs_rms["epsilon"]),
+        )
+    except KeyError as exc:
+        raise SnapshotError(f"snapshot {path}: missing observation statistics {exc}") from exc
+    except (TypeError, ValueError) as exc:
+        raise SnapshotError(f"snapshot {path}: invalid observation statistics ({exc})") from exc
+    if mean.shape != var.shape or (
+        "shape" in obs_rms and list(mean.shape) != list(obs_rms["shape"])
+    ):
+        raise SnapshotError(
+            f"snapshot {path}: observation statistics have inconsistent shapes "
+            f"(mean {mean.shape}, var {var.shape})"
+        )
+    return stats
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception message on one line."""
+    return " ".join(str(exc).split())
+
+
+def _zero_schedule(_progress: float) -> float:
+    """Dummy learning-rate schedule for rebuilt (inference-only) policies."""
+    return 0.0
+
+
+def load_snapshot(
+    path: PathLike,
+    *,
+    expected_observation_space: spaces.Space | None = None,
+    expected_action_space: spaces.Space | None = None,
+) -> Snapshot:
+    """Load a snapshot file and rebuild its policy on CPU in eval mode.
+
+    Nothing in the file is executed: the header is JSON, the tensors are safetensors, and the
+    policy is built from allowlisted classes. The global torch RNG is left untouched.
+
+    :param path: the snapshot file
+    :param expected_observation_space: if given, the snapshot's observation space must match
+    :param expected_action_space: if given, the snapshot's action space must match
+    :return: the loaded snapshot
+    :raises SnapshotError: naming the file, if it is unreadable, corrupt, truncated, foreign,
+        not rebuildable, or its spaces do not match the expected ones
+    """
+    path = Path(path)
+    try:
+        blob = path.read_bytes()
+    except OSError as exc:
+        raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
+    header = _parse_header(blob, path)
+    info = _info_from_header(header, path)
+    check_spaces(info, expected_observation_space, expected_action_space)
+    try:
+        tensors = _safetensors_load(blob)
+    except Exception as exc:  # safetensors raises its own error types on corrupt data
+        raise SnapshotError(f"snapshot {path}: corrupt or truncated tensor data ({exc})") from exc
+    data = json.loads(header["__metadata__"]["snapshot"])
+    obs_stats = _obs_stats_from(data, tensors, path)
+    if obs_stats is not None and isinstance(info.observation_space, spaces.Box):
+        if obs_stats.mean.shape != tuple(info.observation_space.shape):
+            raise SnapshotError(
+                f"snapshot {path}: observation statistics shape {obs_stats.mean.shape} does not "
+                f"match the observation space shape {info.observation_space.shape}"
+            )
+    state_dict = {
+        key[len(_POLICY_PREFIX) :]: value
+        for key, value in tensors.items()
+        if key.startswith(_POLICY_PREFIX)
+    }
+    if not state_dict:
+        raise SnapshotError(f"snapshot {path}: no policy tensors in the file")
+    policy_cls = POLICY_CLASSES[info.policy_class]
+    try:
+        kwargs = policy_kwargs_from_json(info.policy_class, info.policy_kwargs)
+        with torch.random.fork_rng(devices=[]):
+            policy = policy_cls(info.observation_space, info.action_space, _zero_schedule, **kwargs)
+        policy = policy.to("cpu")
+    except (AssertionError, TypeError, ValueError, RuntimeError, KeyError) as exc:
+        raise SnapshotError(
+            f"snapshot {path}: cannot rebuild {info.policy_class} ({_one_line(exc)})"
+        ) from exc
+    expected_keys = set(policy.state_dict())
+    missing = sorted(expected_keys - set(state_dict))
+    unexpected = sorted(set(state_dict) - expected_keys)
+    if missing or unexpected:
+        raise SnapshotError(
+            f"snapshot {path}: policy tensors do not fit {info.policy_class} "
+            f"(missing {missing}, unexpected {unexpected})"
+        )
+    try:
+        policy.load_state_dict(state_dict, strict=True)
+    except RuntimeError as exc:  # shape mismatches
+        raise SnapshotError(
+            f"snapshot {path}: policy tensors do not fit {info.policy_class} ({_one_line(exc)})"
+        ) from exc
+    policy.set_training_mode(False)
+    for parameter in policy.parameters():
+        parameter.requires_grad_(False)
+    return Snapshot(policy=policy, info=info, obs_stats=obs_stats)
+
+
+# --------------------------------------------------------------------------------------------
+# The store
+
+
+def _validate_name(name: str) -> str:
+    """A policy name must be a plain, visible folder name."""
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise ValueError(
+            f"invalid snapshot name {name!r}: use letters, digits, '_', '-', '.' "
+            "(not starting with '.' or '-', no path separators)"
+        )
+    return name
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Best-effort fsync of a directory so a new entry survives a crash."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+class SnapshotStore:
+    """A directory of policy snapshots, one subfolder per policy name.
+
+    :param root: the store directory (created on the first save)
+    """
+
+    def __init__(self, root: PathLike) -> None:
+        self.root = Path(root)
+
+    def __repr__(self) -> str:
+        return f"SnapshotStore({str(self.root)!r})"
+
+    # ---- listing
+
+    def names(self) -> list[str]:
+        """Policy names that have at least one snapshot file, sorted.
+
+        :return: subfolder names (hidden folders and folders without snapshots are skipped)
+        """
+        if not self.root.is_dir():
+            return []
+        found = []
+        with os.scandir(self.root) as entries:
+            for entry in entries:
+                if entry.name.startswith(".") or not _NAME_RE.match(entry.name):
+                    continue
+                if entry.is_dir() and self.versions(entry.name):
+                    found.append(entry.name)
+        return sorted(found)
+
+    def versions(self, name: str = DEFAULT_NAME) -> list[int]:
+        """Versions of ``name`` on disk, ascending (temp files and other files are ignored).
+
+        :param name: policy name
+        :return: sorted versions, empty if there are none
+        """
+        folder = self.root / _validate_name(name)
+        if not folder.is_dir():
+            return []
+        found = []
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                match = _FILE_RE.match(entry.name)
+                if match and entry.is_file():
+                    found.append(int(match.group(1)))
+        return sorted(found)
+
+    def latest_version(self, name: str = DEFAULT_NAME) -> int | None:
+        """The newest version of ``name``.
+
+        :param name: policy name
+        :return: the newest version, or ``None`` if there is none
+        """
+        versions = self.versions(name)
+        return versions[-1] if versions else None
+
+    def path(self, name: str, version: int) -> Path:
+        """Where snapshot ``version`` of ``name`` lives (whether or not it exists).
+
+        :param name: policy name
+        :param version: snapshot version (>= 1)
+        :return: ``root/<name>/v<version:08d>.safetensors``
+        """
+        if isinstance(version, bool) or int(version) != version or version < 1:
+            raise ValueError(f"snapshot version must be an integer >= 1, got {version!r}")
+        return self.root / _validate_name(name) / f"v{int(version):08d}{SUFFIX}"
+
+    def _resolve(self, ref: SnapshotRef) -> Path:
+        """A snapshot reference (path or ``(name, version)``) as a path."""
+        if isinstance(ref, tuple):
+            if len(ref) != 2:
+                raise ValueError(f"a snapshot reference tuple must be (name, version), got {ref!r}")
+            return self.path(ref[0], ref[1])
+        return Path(ref)
+
+    # ---- reading
+
+    def info(self, ref: SnapshotRef) -> SnapshotInfo:
+        """Read a snapshot's header only.
+
+        :param ref: a file path or ``(name, version)``
+        :return: the header information
+        :raises SnapshotError: if the file is missing, corrupt or foreign
+        """
+        return read_info(self._resolve(ref))
+
+    def load(
+        self,
+        ref: SnapshotRef,
+        *,
+        expected_observation_space: spaces.Space | None = None,
+        expected_action_space: spaces.Space | None = None,
+    ) -> Snapshot:
+        """Load a snapshot and rebuild its policy (see :func:`load_snapshot`).
+
+        :param ref: a file path or ``(name, version)``
+        :param expected_observation_space: if given, the snapshot's observation space must match
+        :param expected_action_space: if given, the snapshot's action space must match
+        :return: the loaded snapshot
+        :raises SnapshotError: naming the file on any problem
+        """
+        return load_snapshot(
+            self._resolve(ref),
+            expected_observation_space=expected_observation_space,
+            expected_action_space=expected_action_space,
+        )
+
+    # ---- writing
+
+    def save(
+        self,
+        policy: ActorCriticPolicy,
+        *,
+        version: int | None = None,
+        timestep: int,
+        obs_rms: Any = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+        name: str = DEFAULT_NAME,
+    ) -> SnapshotInfo:
+        """Write a new snapshot of ``policy``; never overwrites an existing file.
+
+        :param policy: an SB3 ``ActorCriticPolicy`` (PPO ``MlpPolicy``) or sb3-contrib
+            ``RecurrentActorCriticPolicy`` (``MlpLstmPolicy``)
+        :param version: the version to write; default: newest + 1 (starting at 1)
+        :param timestep: the learner's timestep (e.g. ``model.num_timesteps``)
+        :param obs_rms: the learner's observation ``RunningMeanStd`` (anything with ``mean``,
+            ``var`` and ``count``), or ``None`` when observations are not normalized
+        :param clip_obs: the normalizer's ``clip_obs``
+        :param epsilon: the normalizer's ``epsilon``
+        :param name: policy name (store subfolder)
+        :return: the header information of the written snapshot
+        :raises FileExistsError: if that version already exists
+        :raises SnapshotError: if the policy cannot be represented
+        """
+        _validate_name(name)
+        if isinstance(timestep, bool) or int(timestep) != timestep or timestep < 0:
+            raise ValueError(f"timestep must be an integer >= 0, got {timestep!r}")
+        class_name = _policy_class_name(policy)
+        kwargs = policy_kwargs_to_json(policy)
+        observation_space = space_to_json(policy.observation_space)
+        action_space = space_to_json(policy.action_space)
+        tensors = {
+            _POLICY_PREFIX + key: value.detach().to("cpu").clone().contiguous()
+            for key, value in policy.state_dict().items()
+        }
+        obs_json = None
+        if obs_rms is not None:
+            mean = np.asarray(obs_rms.mean, dtype=np.float64)
+            var = np.asarray(obs_rms.var, dtype=np.float64)
+            shape = tuple(policy.observation_space.shape or ())
+            if mean.shape != var.shape or mean.shape != shape:
+                raise ValueError(
+                    f"obs_rms shapes (mean {mean.shape}, var {var.shape}) do not match the "
+                    f"policy's observation shape {shape}"
+                )
+            tensors[_MEAN_KEY] = torch.from_numpy(mean.copy())
+            tensors[_VAR_KEY] = torch.from_numpy(var.copy())
+            obs_json = {
+                "count": _check_json_value(float(obs_rms.count), "obs_rms.count"),
+                "clip_obs": _check_json_value(float(clip_obs), "clip_obs"),
+                "epsilon": _check_json_value(float(epsilon), "epsilon"),
+                "shape": list(mean.shape),
+            }
+        record: dict[str, Any] = {
+            "name": name,
+            "timestep": int(timestep),
+            "created": time.time(),
+            "policy_class": class_name,
+            "policy_kwargs": kwargs,
+            "observation_space": observation_space,
+            "action_space": action_space,
+            "obs_rms": obs_json,
+        }
+        folder = self.root / name
+        folder.mkdir(parents=True, exist_ok=True)
+
+        auto = version is None
+        next_version = (self.latest_version(name) or 0) + 1 if auto else int(version)
+        for _ in range(_AUTO_VERSION_TRIES if auto else 1):
+            target = self.path(name, next_version)
+            record["version"] = next_version
+            metadata = {
+                "format": FORMAT,
+                "format_version": str(FORMAT_VERSION),
+                "snapshot": json.dumps(record, allow_nan=False, sort_keys=True),
+            }
+            blob = _safetensors_save(tensors, metadata=metadata)
+            try:
+                self._write_new(target, blob)
+            except FileExistsError:
+                if not auto:
+                    raise
+                next_version += 1  # a concurrent writer took this version
+                continue
+            return read_info(target)
+        raise FileExistsError(
+            f"could not find a free snapshot version for {name!r} in {folder} "
+            f"after {_AUTO_VERSION_TRIES} tries"
+        )
+
+    def save_model(
+        self,
+        model: Any,
+        timestep: int | None = None,
+        vec_normalize: Any = None,
+        name: str = DEFAULT_NAME,
+        version: int | None = None,
+    ) -> SnapshotInfo:
+        """Snapshot an SB3 model: its policy, timestep and observation statistics.
+
+        :param model: an SB3 algorithm (``PPO``, ``RecurrentPPO``, ...)
+        :param timestep: default ``model.num_timesteps``
+        :param vec_normalize: the ``VecNormalize`` whose obs statistics to store; default
+            ``model.get_vec_normalize_env()`` (no statistics if there is none or it does not
+            normalize observations)
+        :param name: policy name (store subfolder)
+        :param version: the version to write; default: newest + 1
+        :return: the header information of the written snapshot
+        """
+        if vec_normalize is None and hasattr(model, "get_vec_normalize_env"):
+            vec_normalize = model.get_vec_normalize_env()
+        obs_rms = None
+        clip_obs, epsilon = 10.0, 1e-8
+        if vec_normalize is not None and getattr(vec_normalize, "norm_obs", True):
+            obs_rms = vec_normalize.obs_rms
+            if isinstance(obs_rms, dict):
+                raise SnapshotError("cannot store VecNormalize statistics for dict observations")
+            clip_obs = float(vec_normalize.clip_obs)
+            epsilon = float(vec_normalize.epsilon)
+        return self.save(
+            model.policy,
+            version=version,
+            timestep=int(model.num_timesteps if timestep is None else timestep),
+            obs_rms=obs_rms,
+            clip_obs=clip_obs,
+            epsilon=epsilon,
+            name=name,
+        )
+
+    @staticmethod
+    def _write_new(target: Path, blob: bytes) -> None:
+        """Atomically create ``target`` with ``blob``; raise ``FileExistsError`` if it exists."""
+        if target.exists():
+            raise FileExistsError(
+                f"snapshot {target} already exists; snapshots are never overwritten"
+            )
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp", dir=target.parent)
+        tmp = Path(tmp_name)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(blob)
+                handle.flush()
+                os.fsync(handle.fileno())
+            try:
+                os.link(tmp, target)  # atomic, and fails if target exists
+            except FileExistsError:
+                raise FileExistsError(
+                    f"snapshot {target} already exists; snapshots are never overwritten"
+                ) from None
+            except OSError:
+                # File systems without hard links: fall back to a checked rename.
+                if target.exists():
+                    raise FileExistsError(
+                        f"snapshot {target} already exists; snapshots are never overwritten"
+                    ) from None
+                os.replace(tmp, target)
+            _fsync_dir(target.parent)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
