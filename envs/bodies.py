@@ -7,6 +7,7 @@ of it in the model and reads its observation blocks and dense-reward terms from 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from functools import cached_property
@@ -169,11 +170,18 @@ class AgentIndex:
     def torso_z(self, data: mujoco.MjData) -> float:
         return float(data.qpos[self.qpos_slice.start + 2])
 
+    def torso_radius(self, data: mujoco.MjData) -> float:
+        """Distance of the torso from the z axis, ``||xy||``."""
+        qpos, start = data.qpos, self.qpos_slice.start
+        return math.hypot(qpos[start], qpos[start + 1])
+
     def torso_xmat(self, data: mujoco.MjData) -> np.ndarray:
         return data.xmat[self.root_body]
 
     def clipped_cfrc_ext(self, data: mujoco.MjData) -> np.ndarray:
-        return np.clip(data.cfrc_ext[self.body_slice], -1.0, 1.0).ravel()
+        # maximum/minimum: same result as np.clip (NaN included) without its Python overhead
+        force = np.maximum(data.cfrc_ext[self.body_slice].ravel(), -1.0)
+        return np.minimum(force, 1.0, out=force)
 
     def own_blocks(self, data: mujoco.MjData, drop_xy: bool = False) -> list[np.ndarray]:
         """The agent's own observation blocks in the released agents' order (SPEC §2)."""
@@ -190,12 +198,13 @@ class AgentIndex:
 
     # --- dense reward terms ----------------------------------------------------------------
     def control_cost(self, action: np.ndarray) -> float:
-        return float(self.body.ctrl_cost_weight * np.square(action).sum())
+        action = np.asarray(action).ravel()
+        return self.body.ctrl_cost_weight * float(np.dot(action, action))
 
     def contact_cost(self, data: mujoco.MjData) -> float:
         force = self.clipped_cfrc_ext(data)
-        return float(min(self.body.contact_cost_weight * np.square(force).sum(),
-                         self.body.contact_cost_max))
+        return min(self.body.contact_cost_weight * float(np.dot(force, force)),
+                   self.body.contact_cost_max)
 
     def alive_bonus(self, data: mujoco.MjData) -> float:
         standing = self.torso_z(data) >= self.body.alive_z

@@ -23,6 +23,12 @@ __all__ = ["GameResult", "TwoPlayerGame", "yaw_quat"]
 
 SEATS = (0, 1)
 WIN_REWARD = 1000.0
+#: MuJoCo's own limit of a sane state value (``mjMAXVAL``; ``mju_isBad``)
+_MAX_STATE_VALUE = 1e10
+#: warnings MuJoCo raises (and then resets ``MjData``) when the state goes bad inside ``mj_step``:
+#: BADQPOS, BADQVEL, BADQACC, consecutive in ``mjtWarning``
+_BAD_STATE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS),
+                            int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -85,12 +91,16 @@ class TwoPlayerGame:
         self.np_random = np.random.default_rng()
         self.steps = 0
         self._renderer: mujoco.Renderer | None = None
-        self._ctrl_index = [agent.actuator_ids for agent in self.agents]
+        self._ctrl_index = [_maybe_slice(agent.actuator_ids) for agent in self.agents]
         bounds = [agent.body.action_bound for agent in self.agents]
         self.action_spaces = tuple(
             spaces.Box(-b, b, shape=(agent.action_dim,), dtype=np.float32)
             for b, agent in zip(bounds, self.agents, strict=True)
         )
+        # hot-path copies of the spaces' bounds (float64, as the clipped actions)
+        self._action_bounds = [(space.low.astype(np.float64), space.high.astype(np.float64))
+                               for space in self.action_spaces]
+        self._touch_pairs: dict[tuple[int, int], frozenset[tuple[int, int]]] = {}
         # Observations need a valid state: build them once from the initial pose.
         self._reset_state()
         self._post_step()
@@ -162,24 +172,33 @@ class TwoPlayerGame:
         """
         if len(actions) != 2:
             raise ValueError(f"step expects 2 actions, one per seat, got {len(actions)}")
+        data, model = self.data, self.model
         clipped = []
         for seat, action in enumerate(actions):
             action = np.asarray(action, dtype=np.float64)
-            space = self.action_spaces[seat]
-            if action.shape != space.shape:
+            low, high = self._action_bounds[seat]
+            if action.shape != low.shape:
                 raise ValueError(
                     f"{self.name}: action of seat {seat} ({self.roles[seat]}) must have shape "
-                    f"{space.shape}, got {action.shape}"
+                    f"{low.shape}, got {action.shape}"
                 )
-            clipped.append(np.clip(action, space.low, space.high))
-            self.data.ctrl[self._ctrl_index[seat]] = clipped[-1]
-        com_before = [agent.com(self.data).copy() for agent in self.agents]
-        for _ in range(self.frame_skip):
-            mujoco.mj_step(self.model, self.data)
-            if self.tracks_contacts:
-                self._after_substep()
+            # maximum/minimum: np.clip's result without its Python overhead
+            action = np.minimum(np.maximum(action, low), high)
+            clipped.append(action)
+            data.ctrl[self._ctrl_index[seat]] = action
         self.steps += 1
-        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+        if self._bad_state():  # set from outside: caught before MuJoCo prints a warning
+            return self._unstable()
+        com_before = [agent.com(data).copy() for agent in self.agents]
+        if self.tracks_contacts:
+            for _ in range(self.frame_skip):
+                mujoco.mj_step(model, data)
+                self._after_substep()
+        else:
+            mujoco.mj_step(model, data, self.frame_skip)
+        if self._bad_state() or data.warning.number[_BAD_STATE_WARNINGS].any():
+            # MuJoCo resets MjData itself when the state goes bad inside mj_step: the warning
+            # counters tell it happened
             return self._unstable()
         self._post_step()
         self._com_before = com_before
@@ -236,6 +255,12 @@ class TwoPlayerGame:
         mujoco.mj_forward(self.model, self.data)
         self._com_before = [agent.com(self.data).copy() for agent in self.agents]
 
+    def _bad_state(self) -> bool:
+        """Whether ``qpos``/``qvel`` hold a NaN, an infinity or a value MuJoCo deems huge."""
+        data = self.data
+        return not (np.abs(data.qpos).max() <= _MAX_STATE_VALUE
+                    and np.abs(data.qvel).max() <= _MAX_STATE_VALUE)
+
     def _place_agent(self, seat: int, x: float, y: float, z: float, yaw: float) -> None:
         start = self.agents[seat].qpos_slice.start
         self.data.qpos[start : start + 3] = (x, y, z)
@@ -275,11 +300,22 @@ class TwoPlayerGame:
         Every contact MuJoCo lists (within the geoms' margin) is an active constraint that
         transmits force, so each one counts as a touch.
         """
-        ncon = self.data.ncon
-        if ncon == 0:
+        if self.data.ncon == 0:
             return False
-        contact = self.data.contact
-        owners = self.scene.geom_owner[contact.geom[:ncon]]
-        hit = ((owners[:, 0] == a) & (owners[:, 1] == b)) | (
-            (owners[:, 0] == b) & (owners[:, 1] == a))
-        return bool(np.any(hit))
+        pairs = self._touch_pairs.get((a, b))
+        if pairs is None:  # the (geom1, geom2) pairs between a and b, both orders, built once
+            owner = self.scene.geom_owner
+            pairs = frozenset((int(i), int(j)) for i in np.flatnonzero(owner == a)
+                              for j in np.flatnonzero(owner == b))
+            pairs |= frozenset((j, i) for i, j in pairs)
+            self._touch_pairs[(a, b)] = self._touch_pairs[(b, a)] = pairs
+        contact = self.data.contact  # holds the ncon active contacts
+        # plain Python sets: a few times faster than numpy fancy indexing at these sizes
+        return not pairs.isdisjoint(map(tuple, contact.geom.tolist()))
+
+
+def _maybe_slice(ids: np.ndarray) -> slice | np.ndarray:
+    """``ids`` as a slice when they are consecutive (faster indexing), else unchanged."""
+    if len(ids) and np.all(np.diff(ids) == 1):
+        return slice(int(ids[0]), int(ids[-1]) + 1)
+    return ids

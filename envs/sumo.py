@@ -91,7 +91,7 @@ class SumoGame(TwoPlayerGame):
         radius = self.radius
         return np.concatenate(me.own_blocks(data) + [
             other.qpos(data), other_xy - my_xy, me.torso_xmat(data),
-            [radius, radius - np.linalg.norm(my_xy), radius - np.linalg.norm(other_xy),
+            [radius, radius - me.torso_radius(data), radius - other.torso_radius(data),
              self.max_steps - self.steps],
         ])
 
@@ -101,13 +101,13 @@ class SumoGame(TwoPlayerGame):
         height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
         bonus = self.body.alive_bonus
         terms["reward_alive"] = bonus if height >= self.body.alive_z else -bonus
-        terms["reward_center"] = -float(np.linalg.norm(self.agents[seat].torso_xy(self.data)))
+        terms["reward_center"] = -self.agents[seat].torso_radius(self.data)
         return terms
 
     def lost(self, seat: int) -> bool:
         agent = self.agents[seat]
         fallen = agent.torso_z(self.data) <= self.body.sumo_fallen_z
-        return fallen or bool(np.linalg.norm(agent.torso_xy(self.data)) > self.radius)
+        return fallen or agent.torso_radius(self.data) > self.radius
 
     def _judge(self) -> GameResult | None:
         lost = [self.lost(0), self.lost(1)]

@@ -16,7 +16,7 @@ import gymnasium
 import numpy as np
 
 from .envs import GAMES, TwoPlayerGame
-from .opponents import Opponent, make_opponent
+from .opponents import Opponent, RandomOpponent, make_opponent
 from .sampling import OpponentSampler
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
@@ -158,6 +158,9 @@ class SelfPlayEnv(gymnasium.Env):
         else:
             self.opponent = self._fixed_opponent
         assert self.opponent is not None
+        if seed is not None and isinstance(self.opponent, RandomOpponent):
+            # a seeded reset replays the same episode, the random opponent's moves included
+            self.opponent.action_space.seed(int(self.np_random.integers(2**31)))
         self.opponent.reset()
         self._opponent_obs = observations[1 - self.seat]
         return observations[self.seat].copy(), {"opponent": self.opponent.name, "seat": self.seat}

@@ -1,0 +1,58 @@
+"""The two-player games in the PettingZoo Parallel API (SPEC §3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+from sb3_selfplay.envs import GAMES, ParallelGame, make_game
+
+NAMES = ["sumo-ants", "sumo-humans", "run-to-goal-ants", "run-to-goal-humans",
+         "you-shall-not-pass", "kick-and-defend"]
+
+
+def test_the_six_games_are_listed():
+    assert sorted(GAMES) == sorted(NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_parallel_api(name):
+    env = make_game(name)
+    assert isinstance(env, ParallelGame)
+    parallel_api_test(env, num_cycles=20)
+
+
+@pytest.mark.parametrize(("name", "agents"), [
+    ("sumo-ants", ["agent0", "agent1"]), ("you-shall-not-pass", ["blocker", "runner"]),
+    ("kick-and-defend", ["kicker", "keeper"])])
+def test_agent_names_and_rewards(name, agents):
+    env = make_game(name, alpha=0.5, max_steps=2)
+    observations, _ = env.reset(seed=0)
+    assert env.possible_agents == agents and list(observations) == agents
+    actions = {agent: np.zeros(env.action_space(agent).shape) for agent in agents}
+    _, rewards, terminations, truncations, infos = env.step(actions)
+    for agent in agents:
+        info = infos[agent]
+        assert rewards[agent] == pytest.approx(0.5 * info["reward_dense"])
+        assert not terminations[agent] and not truncations[agent]
+    _, rewards, terminations, _, infos = env.step(actions)
+    for agent in agents:
+        info = infos[agent]
+        assert terminations[agent] and "outcome" in info
+        assert rewards[agent] == pytest.approx(
+            0.5 * info["reward_dense"] + 0.5 * info["reward_sparse"])
+    assert env.agents == []
+    assert env.state().shape == (env.game.model.nq + env.game.model.nv,)
+
+
+def test_unknown_game_name():
+    with pytest.raises(ValueError, match=r"unknown game 'nope'.*sumo-ants"):
+        make_game("nope")
+
+
+def test_unknown_agent_and_bad_alpha():
+    env = make_game("sumo-ants")
+    with pytest.raises(ValueError, match="unknown agent 'agent7'"):
+        env.action_space("agent7")
+    with pytest.raises(ValueError, match="alpha"):
+        make_game("sumo-ants", alpha=2.0)
