@@ -153,13 +153,14 @@ class CrossPlayResult:
         return fit_elo(self.names, self.wins, self.draws, self.games)
 
 
-def cross_play(game: str, players: Mapping[str, Any], n_games: int = 20, seed: int = 0,
-               deterministic: bool = True, game_kwargs: Mapping[str, Any] | None = None,
+def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: int = 20,
+               seed: int = 0, deterministic: bool = True,
+               game_kwargs: Mapping[str, Any] | None = None,
                progress: bool = True) -> CrossPlayResult:
     """Every pair of players plays ``n_games`` (seats alternate in symmetric games; in
     asymmetric games each row plays seat 0 against every column on seat 1).
 
-    :param game: game name.
+    :param game: game name or a built game.
     :param players: name -> player.
     :param n_games: games per pair.
     :param seed: first seed.
@@ -200,19 +201,34 @@ def fit_elo(names: list[str], wins: np.ndarray, draws: np.ndarray, games: np.nda
             prior_games: float = 1.0) -> dict[str, float]:
     """Elo ratings maximising the Bradley-Terry likelihood of the matrix (draws count half).
 
-    A weak prior (``prior_games`` draws against an average player) keeps ratings finite for
-    players that won or lost everything. Ratings are centred on a mean of 1000.
+    Cell ``(i, j)`` holds ``games[i, j]`` games of row ``i`` against column ``j``, scored from
+    ``i``'s side; a player's rating is fitted to its row *and* its column. Every cell counts
+    with weight 1/2, so that a mirrored matrix (symmetric cross-play, where each game fills
+    both ``(i, j)`` and ``(j, i)``) counts each game once. A weak prior (``prior_games`` draws
+    against an average player) keeps ratings finite for players that won or lost everything.
+    Ratings are centred on a mean of 1000.
+
+    :param names: player names, in matrix order.
+    :param wins: ``wins[i, j]``: games row ``i`` won against column ``j``.
+    :param draws: ``draws[i, j]``: games drawn between them.
+    :param games: ``games[i, j]``: games played between them.
+    :param iterations: gradient-ascent iterations.
+    :param learning_rate: step size (Elo points per unit of excess score per game).
+    :param prior_games: strength of the prior, in drawn games against a 1000-rated player.
+    :return: name -> Elo rating.
     """
     k = len(names)
     score = wins + 0.5 * draws
     ratings = np.zeros(k)
     scale = math.log(10) / 400
+    games_per_player = 0.5 * (games.sum(axis=1) + games.sum(axis=0))
     for _ in range(iterations):
         diff = ratings[:, None] - ratings[None, :]
         expected = 1.0 / (1.0 + np.exp(-scale * diff))
-        gradient = (score - games * expected).sum(axis=1)
+        surprise = score - games * expected  # row's excess score in each cell
+        gradient = 0.5 * (surprise.sum(axis=1) - surprise.sum(axis=0))
         gradient += prior_games * (0.5 - 1.0 / (1.0 + np.exp(-scale * ratings)))
-        ratings += learning_rate * gradient / max(games.sum(axis=1).max(), 1.0)
+        ratings += learning_rate * gradient / max(games_per_player.max(), 1.0)
         ratings -= ratings.mean()
     return {name: float(1000 + r) for name, r in zip(names, ratings, strict=True)}
 
