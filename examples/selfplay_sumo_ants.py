@@ -4,7 +4,7 @@ The learner plays frozen snapshots of its own past selves (opponent sampling wit
 with the exploration reward annealed from 1 to 0. Prints the win rate against a random ant
 before and after training and saves a plot of the training outcomes.
 
-    python examples/selfplay_sumo_ants.py --timesteps 200000      # a few minutes on 2 cores
+    python examples/selfplay_sumo_ants.py                         # about 4 minutes on 2 cores
     python examples/selfplay_sumo_ants.py --quick                  # about a minute
 """
 
@@ -33,7 +33,7 @@ from sb3_selfplay.store import SnapshotStore  # noqa: E402
 def main() -> None:
     torch.set_num_threads(1)  # small networks: threads only contend with the env workers
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=200_000)
+    parser.add_argument("--timesteps", type=int, default=60_000)
     parser.add_argument("--n-envs", type=int, default=2)
     parser.add_argument("--n-steps", type=int, default=1024, help="rollout length per env")
     parser.add_argument("--delta", type=float, default=0.0, help="0 is best for Ant (paper)")
