@@ -20,8 +20,8 @@ class KickAndDefendGame(TwoPlayerGame):
     Ball crosses the goal line inside the posts: kicker +1000, keeper -1000. Keeper leaves its
     area (more than ``keeper_area`` in front of the goal line): keeper -1000, kicker 0, episode
     ends (a kicker win). Any other end (time limit, ball across the line wide of the posts,
-    ball sent back towards the kicker faster than ``stop_speed``): keeper +1000, plus 500 if it
-    touched the ball, plus 500 if standing at the end; kicker -1000.
+    ball sent back towards the kicker faster than ``stop_speed`` horizontally): keeper +1000,
+    plus 500 if it touched the ball, plus 500 if standing at the end; kicker -1000.
     Dense: kicker ``v_fwd + c + C_alive - ||x - b|| - |b_x - g|``; keeper
     ``c + C_alive + |b_x - g|`` with the positive alive bonus only inside its area.
 
@@ -129,7 +129,8 @@ class KickAndDefendGame(TwoPlayerGame):
         if not self.keeper_in_area():
             return GameResult(("win", "loss"), (0.0, -WIN_REWARD), "keeper left its area")
         velocity = self.ball_velocity
-        if velocity[0] < 0 and np.linalg.norm(velocity) > self.stop_speed:
+        # horizontal speed: a ball still dropping onto the field at reset is not "sent back"
+        if velocity[0] < 0 and np.hypot(velocity[0], velocity[1]) > self.stop_speed:
             return self._keeper_holds("ball stopped")
         return None
 

@@ -145,10 +145,14 @@ class Ball:
 
     def build(self, spec: mujoco.MjSpec) -> None:
         body = spec.worldbody.add_body(name="ball", pos=[0, 0, 0.35])
-        body.add_freejoint(name="ball")
+        # Contact as in the scene the released agents were trained in: MuJoCo's default
+        # friction and condim, slight damping. A ball with rolling friction stops within ~1 m
+        # and the released kickers score far less often (docs/fidelity.md, section 5).
+        joint = body.add_freejoint(name="ball")
+        joint.damping[0] = 0.001  # linear damping; the rest of MjsJoint.damping is unused
         body.add_geom(name="ball", type=_GEOM.mjGEOM_SPHERE, size=[self.radius, 0, 0],
-                      mass=self.mass, rgba=[0.9, 0.9, 0.2, 1], condim=6,
-                      friction=[0.5, 0.05, 0.02])
+                      mass=self.mass, rgba=[0.9, 0.9, 0.2, 1], condim=3,
+                      friction=[1.0, 0.005, 0.0001])
 
 
 @dataclass

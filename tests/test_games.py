@@ -319,6 +319,13 @@ class TestKickAndDefendRules:
         put_ball(game, 0.0, 0.0, vx=-3.0)
         assert_end(step_zero(game), ("loss", "win"), (-1000.0, 1500.0), "ball stopped")
 
+    def test_a_ball_dropping_at_reset_is_not_sent_back(self):
+        game = new_game("kick-and-defend")
+        game.reset(seed=0)
+        put_ball(game, 0.0, 0.0, z=1.0)
+        game.data.joint("ball").qvel[:3] = (-0.2, 0.0, -3.0)  # fast, but mostly downwards
+        assert_running(step_zero(game))
+
     @pytest.mark.parametrize(("touched", "standing", "keeper"), [
         (False, True, 1500.0), (True, True, 2000.0), (True, False, 1500.0),
         (False, False, 1000.0)])
