@@ -88,6 +88,8 @@ class Ring(Arena):
         model.geom_size[gid, 0] = radius
         model.geom_rbound[gid] = float(np.hypot(radius, half_height))
         model.geom_aabb[gid, 3:] = [radius, radius, half_height]
+        # The world body's bounding volume (bvh_aabb) keeps the compiled, largest radius: a
+        # box too large only costs a little culling, never a missed contact.
 
 
 @dataclass
