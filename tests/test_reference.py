@@ -697,3 +697,29 @@ def test_zoo_truncated_vector_is_refused(tmp_path):
     path = _write_pickle(tmp_path / "short.pkl", vector[:-1], protocol=3)
     with pytest.raises(ReferenceFormatError, match=rf"short\.pkl.*{vector.size - 1}"):
         load_reference_agent(path, "sumo-humans")
+
+
+# ----------------------------------------------------------------- players in the product
+@needs_zoo
+def test_reference_agent_is_a_view_opponent_and_an_evaluation_player():
+    import gymnasium
+
+    import sb3_selfplay  # noqa: F401
+    from sb3_selfplay.evaluate import play_match
+
+    path = ZOO_DIR / "agent-zoo_run-to-goal_ants_agent2_parameters-v1.pkl"
+    opponent = load_reference_agent(path, "run-to-goal-ants", seat=1)
+    env = gymnasium.make("sb3_selfplay/RunToGoalAnts-v0", opponent=opponent)
+    obs, info = env.reset(seed=0)
+    assert info["opponent"] == opponent.name
+    start_x = env.unwrapped.game.agents[1].com(env.unwrapped.game.data)[0]
+    for _ in range(100):
+        obs, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+        if terminated:
+            break
+    # the released runner heads for its goal at x = -4 against a motionless learner
+    assert env.unwrapped.game.agents[1].com(env.unwrapped.game.data)[0] < start_x - 1.0
+    seat0 = load_reference_agent(ZOO_DIR / "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl",
+                                 "run-to-goal-ants", seat=0)
+    result = play_match("run-to-goal-ants", seat0, "zero", n_games=3, seat_a=0)
+    assert result.wins >= 2, result
