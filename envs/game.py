@@ -189,7 +189,7 @@ class TwoPlayerGame:
         self.steps += 1
         if self._bad_state():  # set from outside: caught before MuJoCo prints a warning
             return self._unstable()
-        com_before = [agent.com(data).copy() for agent in self.agents]
+        self._com_before = [agent.com(data).copy() for agent in self.agents]
         if self.tracks_contacts:
             for _ in range(self.frame_skip):
                 mujoco.mj_step(model, data)
@@ -201,7 +201,6 @@ class TwoPlayerGame:
             # counters tell it happened
             return self._unstable()
         self._post_step()
-        self._com_before = com_before
         infos: tuple[dict, dict] = ({}, {})
         for seat in SEATS:
             terms = self._dense_terms(seat, clipped[seat])
