@@ -8,3 +8,40 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def normalized_pendulum():
+    """Factory: Pendulum behind VecNormalize, with statistics moved away from their defaults."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    def make(seed: int = 0, clip_obs: float = 5.0) -> VecNormalize:
+        venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), clip_obs=clip_obs)
+        venv.seed(seed)
+        venv.reset()
+        rng = np.random.default_rng(seed)
+        for _ in range(60):
+            venv.step(rng.uniform(-2, 2, size=(1, 1)).astype(np.float32))
+        return venv
+
+    return make
+
+
+@pytest.fixture()
+def counting_loads(monkeypatch) -> list[str]:
+    """Paths passed to ``sb3_selfplay.store.load_snapshot`` during the test, in call order."""
+    import sb3_selfplay.store as store_module
+
+    calls: list[str] = []
+    original = store_module.load_snapshot
+
+    def counting(path, **kwargs):
+        calls.append(os.fspath(path))
+        return original(path, **kwargs)
+
+    monkeypatch.setattr(store_module, "load_snapshot", counting)
+    return calls

@@ -13,9 +13,7 @@ from gymnasium import spaces
 from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-import sb3_selfplay.store as store_module
 from sb3_selfplay.opponents import (
     FrozenPolicy,
     Opponent,
@@ -35,16 +33,6 @@ from sb3_selfplay.policies import (
 from sb3_selfplay.store import SnapshotError, SnapshotStore
 
 
-def _normalized_env(seed: int) -> VecNormalize:
-    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), clip_obs=3.0)
-    venv.seed(seed)
-    venv.reset()
-    rng = np.random.default_rng(seed)
-    for _ in range(60):
-        venv.step(rng.uniform(-2, 2, size=(1, 1)).astype(np.float32))
-    return venv
-
-
 def _amplify_actions(model) -> None:
     """Scale the action head so actions are large: some get clipped, differences show."""
     generator = torch.Generator().manual_seed(0)
@@ -54,17 +42,17 @@ def _amplify_actions(model) -> None:
 
 
 @pytest.fixture(scope="module")
-def mlp_model() -> PPO:
-    model = PPO("MlpPolicy", _normalized_env(0), policy_kwargs=mlp_policy_kwargs(), seed=0)
+def mlp_model(normalized_pendulum) -> PPO:
+    venv = normalized_pendulum(0, clip_obs=3.0)
+    model = PPO("MlpPolicy", venv, policy_kwargs=mlp_policy_kwargs(), seed=0)
     _amplify_actions(model)
     return model
 
 
 @pytest.fixture(scope="module")
-def lstm_model() -> RecurrentPPO:
-    model = RecurrentPPO(
-        "MlpLstmPolicy", _normalized_env(1), policy_kwargs=lstm_policy_kwargs(), seed=1
-    )
+def lstm_model(normalized_pendulum) -> RecurrentPPO:
+    venv = normalized_pendulum(1, clip_obs=3.0)
+    model = RecurrentPPO("MlpLstmPolicy", venv, policy_kwargs=lstm_policy_kwargs(), seed=1)
     _amplify_actions(model)
     return model
 
@@ -283,19 +271,6 @@ def test_predictor_opponent_wraps_recurrent_model(lstm_model):
 
 
 # ---- cache and factory -----------------------------------------------------------------------
-
-
-@pytest.fixture()
-def counting_loads(monkeypatch):
-    calls: list[str] = []
-    original = store_module.load_snapshot
-
-    def counting(path, **kwargs):
-        calls.append(os.fspath(path))
-        return original(path, **kwargs)
-
-    monkeypatch.setattr(store_module, "load_snapshot", counting)
-    return calls
 
 
 def test_cache_hits_do_not_reload(mlp_model, tmp_path, counting_loads):

@@ -13,7 +13,6 @@ import pytest
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-import sb3_selfplay.store as store_module
 from sb3_selfplay.opponents import FrozenPolicy, RandomOpponent, ZeroOpponent
 from sb3_selfplay.sampling import OpponentSampler
 from sb3_selfplay.store import SnapshotStore
@@ -172,16 +171,9 @@ def test_temp_and_foreign_files_are_ignored(tmp_path):
     assert {v for _, v in counts} == {1, 2, 3}
 
 
-def test_cache_hits_do_not_reload(tmp_path, monkeypatch):
+def test_cache_hits_do_not_reload(tmp_path, counting_loads):
     _fill(tmp_path, 3)
-    loads: list[str] = []
-    original = store_module.load_snapshot
-
-    def counting(path, **kwargs):
-        loads.append(os.fspath(path))
-        return original(path, **kwargs)
-
-    monkeypatch.setattr(store_module, "load_snapshot", counting)
+    loads = counting_loads
     sampler = _sampler(tmp_path, delta=0.0, cache_size=16)
     counts = _drawn_versions(sampler, 100)
     assert len(counts) == 3 and len(loads) == 3

@@ -22,28 +22,17 @@ from sb3_selfplay.policies import lstm_policy_kwargs, mlp_policy_kwargs
 from sb3_selfplay.store import SnapshotError, SnapshotStore, read_info
 
 
-def _normalized_env(seed: int = 0) -> VecNormalize:
-    """Pendulum behind VecNormalize, with statistics moved away from their defaults."""
-    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), clip_obs=5.0)
-    venv.seed(seed)
-    venv.reset()
-    rng = np.random.default_rng(seed)
-    for _ in range(60):
-        venv.step(rng.uniform(-2, 2, size=(1, 1)).astype(np.float32))
-    return venv
-
-
 @pytest.fixture(scope="module")
-def mlp_model() -> PPO:
-    model = PPO("MlpPolicy", _normalized_env(0), policy_kwargs=mlp_policy_kwargs(), seed=0)
+def mlp_model(normalized_pendulum) -> PPO:
+    model = PPO("MlpPolicy", normalized_pendulum(0), policy_kwargs=mlp_policy_kwargs(), seed=0)
     model.num_timesteps = 1234
     return model
 
 
 @pytest.fixture(scope="module")
-def lstm_model() -> RecurrentPPO:
+def lstm_model(normalized_pendulum) -> RecurrentPPO:
     model = RecurrentPPO(
-        "MlpLstmPolicy", _normalized_env(1), policy_kwargs=lstm_policy_kwargs(), seed=1
+        "MlpLstmPolicy", normalized_pendulum(1), policy_kwargs=lstm_policy_kwargs(), seed=1
     )
     model.num_timesteps = 5678
     return model
