@@ -194,6 +194,9 @@ class SnapshotInfo:
     :param action_space: the policy's action space
     :param has_obs_stats: whether observation-normalization statistics are stored
     :param format_version: snapshot format version
+    :param game: the game the policy was trained in (``None``: not recorded, older files)
+    :param role: the role it was trained for in an asymmetric game (``"kicker"``, ...), or
+        ``None`` in a symmetric game (it may play either seat) or when not recorded
     """
 
     path: Path
@@ -207,6 +210,8 @@ class SnapshotInfo:
     action_space: spaces.Space
     has_obs_stats: bool
     format_version: int = FORMAT_VERSION
+    game: str | None = None
+    role: str | None = None
 
     @property
     def id(self) -> str:
@@ -585,11 +590,19 @@ def _info_from_header(header: dict[str, Any], path: Path) -> SnapshotInfo:
             action_space=space_from_json(data["action_space"]),
             has_obs_stats=obs_rms is not None,
             format_version=FORMAT_VERSION,
+            game=_optional_str(data.get("game"), "game"),
+            role=_optional_str(data.get("role"), "role"),
         )
     except KeyError as exc:
         raise SnapshotError(f"snapshot {path}: missing metadata key {exc}") from exc
     except (TypeError, ValueError) as exc:
         raise SnapshotError(f"snapshot {path}: invalid metadata ({exc})") from exc
+
+
+def _optional_str(value: Any, what: str) -> str | None:
+    if value is not None and not isinstance(value, str):
+        raise ValueError(f"{what} must be null or a string, got {type(value).__name__}")
+    return value
 
 
 def read_info(path: PathLike) -> SnapshotInfo:
@@ -875,6 +888,8 @@ class SnapshotStore:
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
         name: str = DEFAULT_NAME,
+        game: str | None = None,
+        role: str | None = None,
     ) -> SnapshotInfo:
         """Write a new snapshot of ``policy``; never overwrites an existing file.
 
@@ -887,6 +902,8 @@ class SnapshotStore:
         :param clip_obs: the normalizer's ``clip_obs``
         :param epsilon: the normalizer's ``epsilon``
         :param name: policy name (store subfolder)
+        :param game: the game the policy plays (recorded so samplers can refuse other games)
+        :param role: its role in an asymmetric game (``None`` in symmetric games)
         :return: the header information of the written snapshot
         :raises FileExistsError: if that version already exists
         :raises SnapshotError: if the policy cannot be represented
@@ -929,6 +946,8 @@ class SnapshotStore:
             "observation_space": observation_space,
             "action_space": action_space,
             "obs_rms": obs_json,
+            "game": None if game is None else str(game),
+            "role": None if role is None else str(role),
         }
         folder = self.root / name
         folder.mkdir(parents=True, exist_ok=True)
@@ -964,6 +983,8 @@ class SnapshotStore:
         vec_normalize: Any = None,
         name: str = DEFAULT_NAME,
         version: int | None = None,
+        game: str | None = None,
+        role: str | None = None,
     ) -> SnapshotInfo:
         """Snapshot an SB3 model: its policy, timestep and observation statistics.
 
@@ -974,6 +995,8 @@ class SnapshotStore:
             normalize observations)
         :param name: policy name (store subfolder)
         :param version: the version to write; default: newest + 1
+        :param game: the game the policy plays (see :meth:`save`)
+        :param role: its role in an asymmetric game (see :meth:`save`)
         :return: the header information of the written snapshot
         """
         if vec_normalize is None and hasattr(model, "get_vec_normalize_env"):
@@ -994,6 +1017,8 @@ class SnapshotStore:
             clip_obs=clip_obs,
             epsilon=epsilon,
             name=name,
+            game=game,
+            role=role,
         )
 
     @staticmethod
