@@ -30,9 +30,10 @@ __all__ = [
     "SelfPlayCallback",
     "SnapshotCallback",
     "linear_schedule_value",
+    "timesteps_before",
 ]
 
-_VERSION_RE = re.compile(r"/v(\d+)$")
+_VERSION_RE = re.compile(r"^(.+)/v(\d+)$")
 
 
 def linear_schedule_value(start: float, end: float, timesteps: int, t: int) -> float:
@@ -41,6 +42,27 @@ def linear_schedule_value(start: float, end: float, timesteps: int, t: int) -> f
         return float(end)
     fraction = min(max(t / timesteps, 0.0), 1.0)
     return float(start + (end - start) * fraction)
+
+
+def timesteps_before(model) -> int:
+    """Timesteps a model trained in earlier ``learn`` calls that its counter no longer shows.
+
+    ``learn(reset_num_timesteps=True)`` (rl-zoo3's ``-i`` continues a model this way) sets
+    ``num_timesteps`` back to 0 but keeps the update counter, so a schedule can resume where the
+    previous run stopped: an on-policy algorithm adds ``n_epochs`` updates per rollout of
+    ``n_steps * n_envs`` steps. With a counter that was never reset this is 0.
+
+    :param model: the SB3 algorithm
+    :return: the timesteps of the earlier rollouts (0 when ``num_timesteps`` is still counting)
+    """
+    if int(getattr(model, "num_timesteps", 0)) > 0:
+        return 0
+    n_updates = int(getattr(model, "_n_updates", 0))
+    n_epochs = int(getattr(model, "n_epochs", 0) or 0)
+    n_steps = int(getattr(model, "n_steps", 0) or 0)
+    if n_updates <= 0 or n_epochs <= 0 or n_steps <= 0:
+        return 0
+    return (n_updates // n_epochs) * n_steps * int(model.n_envs)
 
 
 def _positive_int(value: int, what: str) -> int:
@@ -79,15 +101,19 @@ class SnapshotCallback(BaseCallback):
         self.save_initial = bool(save_initial)
         self.rollouts = 0
         self.latest_version: int | None = None
+        self.tags: dict[str, str | None] = {}
 
     def _save(self) -> None:
-        info = self.store.save_model(self.model, name=self.name)
+        info = self.store.save_model(self.model, name=self.name, **self.tags)
         self.latest_version = info.version
         self.logger.record("selfplay/snapshot_version", info.version)
         if self.verbose:
             print(f"saved snapshot {info.id} at {self.num_timesteps} timesteps")
 
     def _on_training_start(self) -> None:
+        # the game and role go into every snapshot, so samplers never seat it elsewhere
+        if self.training_env.has_attr("snapshot_tags"):
+            self.tags = dict(self.training_env.env_method("snapshot_tags", indices=[0])[0])
         self.latest_version = self.store.latest_version(self.name)
         if self.save_initial and self.latest_version is None:
             self._save()
@@ -117,16 +143,18 @@ class _EnvSchedule(BaseCallback):
         self.start = _unit(start, "start")
         self.end = _unit(end, "end")
         self.value = self.start
+        self.offset = 0
 
     def value_at(self, timestep: int) -> float:
         return linear_schedule_value(self.start, self.end, self.timesteps, timestep)
 
     def _push(self) -> None:
-        self.value = self.value_at(self.num_timesteps)
+        self.value = self.value_at(self.num_timesteps + self.offset)
         self.training_env.env_method(self.method, self.value)
         self.logger.record(self.log_key, self.value)
 
     def _on_training_start(self) -> None:
+        self.offset = timesteps_before(self.model)
         self._push()
 
     def _on_rollout_start(self) -> None:
@@ -176,7 +204,7 @@ class OutcomeLogger(BaseCallback):
     """Log win/draw/loss rates of the episodes finished in each rollout, and opponent ages.
 
     Reads ``info["outcome"]`` and ``info["opponent"]`` of the view envs. An opponent's age is
-    the newest version in the store minus the opponent's version (0 = playing the newest).
+    the newest version of its member in the store minus its version (0 = playing the newest).
     Totals over the whole run are kept in :attr:`totals` and :attr:`opponents`.
 
     :param snapshot_dir: store used to know the newest version (optional).
@@ -199,7 +227,7 @@ class OutcomeLogger(BaseCallback):
     def _on_step(self) -> bool:
         infos = self.locals.get("infos", [])
         dones = self.locals.get("dones", np.zeros(len(infos), dtype=bool))
-        newest = None
+        newest: dict[str, int] = {}
         for info, done in zip(infos, dones, strict=False):
             if not done or "outcome" not in info:
                 continue
@@ -207,11 +235,12 @@ class OutcomeLogger(BaseCallback):
             self.totals[info["outcome"]] += 1
             opponent = str(info.get("opponent", ""))
             self.opponents[opponent] += 1
-            match = _VERSION_RE.search(opponent)
+            match = _VERSION_RE.match(opponent)
             if match and self.store is not None:
-                if newest is None:
-                    newest = self.store.latest_version(self.name) or 0
-                self._ages.append(max(newest - int(match.group(1)), 0))
+                member = match.group(1)
+                if member not in newest:
+                    newest[member] = self.store.latest_version(member) or 0
+                self._ages.append(max(newest[member] - int(match.group(2)), 0))
         return True
 
     def _on_rollout_end(self) -> None:
@@ -253,14 +282,21 @@ class SelfPlayCallback(CallbackList):
     :param randomization_start: randomization level at the start of the curriculum.
     :param delta: opponent sampling threshold pushed to the envs (``None``: keep theirs).
     :param name: policy name in the store.
-    :param set_opponents: point the envs at ``snapshot_dir`` at the start of training.
+    :param pool: the store members the envs draw opponents from (``None``: every member; an
+        ensemble passes its members, an asymmetric game the other role's members).
+    :param set_opponents: point the envs at ``snapshot_dir`` at the start of training (once:
+        later ``learn`` calls that continue the run keep the envs' samplers and their caches).
     :param verbose: verbosity.
+
+    Schedules follow the model's timesteps, so a continued run (``reset_num_timesteps=False``,
+    or rl-zoo3's ``-i``, see :func:`timesteps_before`) picks α up where it stopped.
     """
 
     def __init__(self, snapshot_dir: str, snapshot_every: int = 1,
                  anneal_timesteps: int | None = None, anneal_rollouts: int = 500,
                  curriculum_timesteps: int | None = None, randomization_start: float = 0.0,
-                 delta: float | None = None, name: str = "main", set_opponents: bool = True,
+                 delta: float | None = None, name: str = "main",
+                 pool: list[str] | None = None, set_opponents: bool = True,
                  verbose: int = 0) -> None:
         self.snapshot_dir = str(Path(snapshot_dir))
         self.snapshots = SnapshotCallback(self.snapshot_dir, snapshot_every, name=name,
@@ -276,7 +312,11 @@ class SelfPlayCallback(CallbackList):
                                                       start=randomization_start)
             callbacks.append(self.curriculum)
         self.delta = None if delta is None else _unit(delta, "delta")
+        if isinstance(pool, str):
+            raise TypeError(f"pool must be a list of member names, got the string {pool!r}")
+        self.pool = None if pool is None else [str(member) for member in pool]
         self.set_opponents = bool(set_opponents)
+        self._opponents_set = False
         super().__init__(callbacks)
         self.verbose = verbose
 
@@ -285,5 +325,7 @@ class SelfPlayCallback(CallbackList):
             n_steps = int(getattr(self.model, "n_steps", 1))
             self.annealing.timesteps = self.anneal_rollouts * n_steps * self.training_env.num_envs
         super()._on_training_start()  # saves the initial snapshot before envs look for one
-        if self.set_opponents:
-            self.training_env.env_method("set_opponent_source", self.snapshot_dir, self.delta)
+        if self.set_opponents and not self._opponents_set:
+            self.training_env.env_method("set_opponent_source", self.snapshot_dir, self.delta,
+                                         self.pool)
+            self._opponents_set = True

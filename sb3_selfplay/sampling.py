@@ -3,6 +3,10 @@
 At every episode start a pool member (store subfolder) is drawn uniformly, then a version
 uniformly among its existing versions in ``[delta * v, v]`` where ``v`` is the member's newest
 version: ``delta = 1`` plays the latest snapshot only, ``delta = 0`` the whole history.
+
+A snapshot records the game and the role it was trained for (see
+:meth:`~sb3_selfplay.store.SnapshotStore.save`); the sampler only draws it for that game and a
+seat of that role, so a kicker's snapshot never ends up in goal.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
-from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
+from sb3_selfplay.store import SnapshotError, SnapshotInfo, SnapshotStore, read_info, snapshot_id
 
 __all__ = ["OpponentSampler", "validate_delta"]
 
@@ -61,6 +65,8 @@ class OpponentSampler:
     :param deterministic: whether snapshot opponents act deterministically
     :param seed: seed of the generator used when :meth:`sample` gets no ``rng``, and of the
         random initial opponent
+    :param game: the game the opponents play; snapshots recorded for another game are skipped
+        (``None``: do not check)
     """
 
     def __init__(
@@ -75,8 +81,10 @@ class OpponentSampler:
         names: Iterable[str] | None = None,
         deterministic: bool = False,
         seed: int | None = None,
+        game: str | None = None,
     ) -> None:
         self.store = SnapshotStore(root)
+        self.game = game
         self._delta = validate_delta(delta)
         self.observation_space = observation_space
         self.action_space = action_space
@@ -101,6 +109,8 @@ class OpponentSampler:
             raise type(exc)(f"OpponentSampler: invalid initial_opponent: {exc}") from exc
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
+        self._roles: dict[str, str | None] = {}  # path -> role recorded in its header
+        self._warned_role: set[str] = set()
         self._logged_empty = False
         self.last_opponent_name: str | None = None
         self.last_opponent_member: str | None = None
@@ -127,9 +137,11 @@ class OpponentSampler:
         """Snapshot files that failed to load and are no longer drawn."""
         return frozenset(self._bad)
 
-    def pool(self) -> dict[str, list[int]]:
+    def pool(self, role: str | None = None) -> dict[str, list[int]]:
         """The members that can be drawn now and their usable versions (ascending).
 
+        :param role: the role of the seat to fill; versions known to be trained for another
+            role are left out (``None``: no role filter)
         :return: member name -> versions, only members with at least one usable version
         """
         members = self.store.names() if self.names is None else self.names
@@ -138,7 +150,7 @@ class OpponentSampler:
             versions = [
                 version
                 for version in self.store.versions(member)
-                if str(self.store.path(member, version)) not in self._bad
+                if self._usable(str(self.store.path(member, version)), role)
             ]
             if versions:
                 pool[member] = versions
@@ -153,16 +165,18 @@ class OpponentSampler:
         threshold = self._delta * versions[-1]
         return [version for version in versions if version >= threshold]
 
-    def sample(self, rng: np.random.Generator | None = None) -> Opponent:
+    def sample(self, rng: np.random.Generator | None = None, role: str | None = None) -> Opponent:
         """Draw the opponent for the next episode.
 
         :param rng: random generator (e.g. the env's ``np_random``); default the sampler's own
+        :param role: the role of the seat the opponent takes (``"keeper"``, ``"agent1"``...);
+            snapshots recorded for another role are skipped, with one warning per file
         :return: a fresh opponent (the caller still calls its ``reset()``); snapshot opponents
             are named ``"<member>/v<version:08d>"``
         """
         rng = self._rng if rng is None else rng
         while True:
-            pool = self.pool()
+            pool = self.pool(role)
             if not pool:
                 return self._initial()
             members = sorted(pool)
@@ -170,6 +184,8 @@ class OpponentSampler:
             eligible = self.eligible_versions(pool[member])
             version = eligible[int(rng.integers(len(eligible)))]
             path = self.store.path(member, version)
+            if not self._check_header(path, role):
+                continue
             try:
                 opponent = self.cache.get(
                     path, deterministic=self.deterministic, name=snapshot_id(member, version)
@@ -186,6 +202,49 @@ class OpponentSampler:
             self.last_opponent_timestep = opponent.timestep
             self.last_opponent_path = path
             return opponent
+
+    def _usable(self, path: str, role: str | None) -> bool:
+        """Whether ``path`` may be drawn for a seat of ``role`` (as far as is known yet)."""
+        if path in self._bad:
+            return False
+        recorded = self._roles.get(path)
+        return role is None or recorded is None or recorded == role
+
+    def _check_header(self, path: Path, role: str | None) -> bool:
+        """Read a drawn file's header once; refuse it for another game or another role.
+
+        :return: whether the file may play the seat of ``role``
+        """
+        key = str(path)
+        if key not in self._roles:
+            try:
+                info: SnapshotInfo = read_info(path)
+            except SnapshotError as exc:
+                self._bad.add(key)
+                warnings.warn(
+                    f"OpponentSampler: skipping unusable snapshot {path}: {exc}", stacklevel=3
+                )
+                return False
+            if self.game is not None and info.game is not None and info.game != self.game:
+                self._bad.add(key)
+                warnings.warn(
+                    f"OpponentSampler: skipping snapshot {path}: it was trained for the game "
+                    f"{info.game!r}, this env plays {self.game!r}",
+                    stacklevel=3,
+                )
+                return False
+            self._roles[key] = info.role
+        recorded = self._roles[key]
+        if role is None or recorded is None or recorded == role:
+            return True
+        if key not in self._warned_role:
+            self._warned_role.add(key)
+            warnings.warn(
+                f"OpponentSampler: skipping snapshot {path} for the {role} seat: it was "
+                f"trained as {recorded}",
+                stacklevel=3,
+            )
+        return False
 
     def _initial(self) -> Opponent:
         """The initial opponent, logging the first time the store is found empty."""

@@ -18,6 +18,7 @@ import numpy as np
 from .envs import GAMES, TwoPlayerGame
 from .opponents import Opponent, RandomOpponent, make_opponent
 from .sampling import OpponentSampler
+from .store import SnapshotInfo, read_info
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 
@@ -57,7 +58,8 @@ class SelfPlayEnv(gymnasium.Env):
         snapshot file, an object with ``act``/``reset`` or SB3's ``predict``.
     :param delta: opponent sampling threshold in [0, 1]: versions are drawn uniformly from
         ``[delta * v, v]`` (v = newest); 1 plays only the newest, 0 the whole history.
-    :param seat: the learner's seat in a symmetric game: 0, 1 or ``"random"`` (drawn each reset).
+    :param seat: the learner's seat in a symmetric game: 0, 1 or ``"random"`` (default: drawn
+        each reset, so the policy, and every snapshot of it, can play either seat).
     :param role: the learner's role in an asymmetric game (``"runner"``/``"blocker"``,
         ``"kicker"``/``"keeper"``); fixes the seat.
     :param alpha: exploration-reward weight in [0, 1] (annealed by a callback).
@@ -74,7 +76,7 @@ class SelfPlayEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, game: str = "sumo-ants", opponent: Any = "random", delta: float = 0.5,
-                 seat: int | str = 0, role: str | None = None, alpha: float = 1.0,
+                 seat: int | str = "random", role: str | None = None, alpha: float = 1.0,
                  randomization: float = 1.0, render_mode: str | None = None,
                  initial_opponent: str = "random", pool: list[str] | None = None,
                  opponent_deterministic: bool = False, cache_size: int = 16,
@@ -138,9 +140,11 @@ class SelfPlayEnv(gymnasium.Env):
                 source, delta=self.delta, initial_opponent=self.initial_opponent,
                 cache_size=self.cache_size, observation_space=obs_space,
                 action_space=act_space, names=self.pool,
-                deterministic=self.opponent_deterministic)
+                deterministic=self.opponent_deterministic, game=self.game.name)
             self._fixed_opponent = None
         else:
+            if isinstance(source, (str, os.PathLike)) and os.path.isfile(source):
+                self._check_snapshot_fits(read_info(source))
             self._fixed_opponent = make_opponent(source, obs_space, act_space,
                                                  deterministic=self.opponent_deterministic)
             self._sampler = None
@@ -154,7 +158,8 @@ class SelfPlayEnv(gymnasium.Env):
         game_seed = None if seed is None else int(self.np_random.integers(2**31))
         observations, _ = self.game.reset(seed=game_seed)
         if self._sampler is not None:
-            self.opponent = self._sampler.sample(self.np_random)
+            self.opponent = self._sampler.sample(self.np_random,
+                                                 role=self.game.roles[1 - self.seat])
         else:
             self.opponent = self._fixed_opponent
         assert self.opponent is not None
@@ -190,7 +195,27 @@ class SelfPlayEnv(gymnasium.Env):
     def close(self) -> None:
         self.game.close()
 
+    def snapshot_tags(self) -> dict[str, str | None]:
+        """What a snapshot of the learner records about where it may play.
+
+        :return: ``{"game": ..., "role": ...}``; the role is the learner's role, or ``None``
+            in a symmetric game with ``seat="random"`` (the policy plays either seat)
+        """
+        role = None if self._seat_choice == "random" else self.game.roles[self.seat]
+        return {"game": self.game.name, "role": role}
+
     # ------------------------------------------------------------------------ helpers
+    def _check_snapshot_fits(self, info: SnapshotInfo) -> None:
+        """Refuse a fixed snapshot opponent trained for another game or another role."""
+        if info.game is not None and info.game != self.game.name:
+            raise ValueError(f"snapshot {info.path} was trained for {info.game!r}; this env "
+                             f"plays {self.game.name!r}")
+        seats = (0, 1) if self._seat_choice == "random" else (1 - self.seat,)
+        for seat in seats:
+            if info.role is not None and info.role != self.game.roles[seat]:
+                raise ValueError(f"snapshot {info.path} was trained as {info.role}; here it "
+                                 f"would play the {self.game.roles[seat]} seat")
+
     def _resolve_seat(self, seat: int | str, role: str | None) -> int | str:
         roles = self.game.roles
         if role is not None:

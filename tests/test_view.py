@@ -17,12 +17,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 import sb3_selfplay  # noqa: F401  (registers the ids)
 from sb3_selfplay.view import SelfPlayEnv
 
-#: id -> (observation size, action bound, learner seat)
+#: id -> (observation size, action bound, learner seat; None: drawn at every reset)
 IDS = {
-    "SumoAnts-v0": (137, 1.0, 0),
-    "SumoHumans-v0": (395, 0.4, 0),
-    "RunToGoalAnts-v0": (122, 1.0, 0),
-    "RunToGoalHumans-v0": (380, 0.4, 0),
+    "SumoAnts-v0": (137, 1.0, None),
+    "SumoHumans-v0": (395, 0.4, None),
+    "RunToGoalAnts-v0": (122, 1.0, None),
+    "RunToGoalHumans-v0": (380, 0.4, None),
     "YouShallNotPassRunner-v0": (380, 0.4, 1),
     "YouShallNotPassBlocker-v0": (380, 0.4, 0),
     "KickAndDefendKicker-v0": (384, 0.4, 0),
@@ -75,7 +75,12 @@ def test_check_env_spaces_and_seat(env_id):  # humanoid actions are ±0.4 by SPE
     assert np.all(env.action_space.high == np.float32(bound))
     obs, info = env.reset(seed=0)
     assert obs.shape == (size,) and env.observation_space.contains(obs)
-    assert env.unwrapped.seat == seat
+    if seat is None:  # symmetric games draw the learner's seat (default seat="random")
+        assert info["seat"] == env.unwrapped.seat
+        seats = {env.reset(seed=s)[1]["seat"] for s in range(12)}
+        assert seats == {0, 1}
+    else:
+        assert env.unwrapped.seat == seat
     game = env.unwrapped.game
     assert isinstance(game.model, mujoco.MjModel) and isinstance(game.data, mujoco.MjData)
     for agent in ("agent0", "agent1"):
@@ -202,13 +207,12 @@ def test_seeded_reset_replays_the_episode_with_a_random_opponent():
 @pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "YouShallNotPassBlocker-v0"])
 def test_predict_opponent_gets_the_other_seats_observation(env_id):
     env = make(env_id)
-    seat = env.unwrapped.seat
     game = env.unwrapped.game
-    size = game.action_spaces[1 - seat].shape[0]
-    model = RecordingPredictor(size)
+    model = RecordingPredictor(game.action_spaces[1].shape[0])  # both seats' sizes are equal
     env.unwrapped.set_opponent_source(model)
-    other = f"agent{1 - seat}/root"
     obs, info = env.reset(seed=0)
+    seat = env.unwrapped.seat  # drawn at reset in symmetric games
+    other = f"agent{1 - seat}/root"
     assert info["opponent"] == "RecordingPredictor"
     expected_first = []
     for _ in range(3):
