@@ -284,7 +284,9 @@ class SelfPlayCallback(CallbackList):
     :param name: policy name in the store.
     :param pool: the store members the envs draw opponents from (``None``: every member; an
         ensemble passes its members, an asymmetric game the other role's members).
-    :param set_opponents: point the envs at ``snapshot_dir`` at the start of training (once:
+    :param opponent_dir: the store the envs draw opponents from (default ``snapshot_dir``;
+        an asymmetric role trained alone points it at a store of the other role).
+    :param set_opponents: point the envs at the opponent store at the start of training (once:
         later ``learn`` calls that continue the run keep the envs' samplers and their caches).
     :param verbose: verbosity.
 
@@ -296,7 +298,8 @@ class SelfPlayCallback(CallbackList):
                  anneal_timesteps: int | None = None, anneal_rollouts: int = 500,
                  curriculum_timesteps: int | None = None, randomization_start: float = 0.0,
                  delta: float | None = None, name: str = "main",
-                 pool: list[str] | None = None, set_opponents: bool = True,
+                 pool: list[str] | None = None, opponent_dir: str | None = None,
+                 set_opponents: bool = True,
                  verbose: int = 0) -> None:
         self.snapshot_dir = str(Path(snapshot_dir))
         self.snapshots = SnapshotCallback(self.snapshot_dir, snapshot_every, name=name,
@@ -315,6 +318,7 @@ class SelfPlayCallback(CallbackList):
         if isinstance(pool, str):
             raise TypeError(f"pool must be a list of member names, got the string {pool!r}")
         self.pool = None if pool is None else [str(member) for member in pool]
+        self.opponent_dir = self.snapshot_dir if opponent_dir is None else str(Path(opponent_dir))
         self.set_opponents = bool(set_opponents)
         self._opponents_set = False
         super().__init__(callbacks)
@@ -326,6 +330,7 @@ class SelfPlayCallback(CallbackList):
             self.annealing.timesteps = self.anneal_rollouts * n_steps * self.training_env.num_envs
         super()._on_training_start()  # saves the initial snapshot before envs look for one
         if self.set_opponents and not self._opponents_set:
-            self.training_env.env_method("set_opponent_source", self.snapshot_dir, self.delta,
+            Path(self.opponent_dir).mkdir(parents=True, exist_ok=True)
+            self.training_env.env_method("set_opponent_source", self.opponent_dir, self.delta,
                                          self.pool)
             self._opponents_set = True

@@ -81,17 +81,32 @@ LSTM_POLICY_KWARGS: dict[str, Any] = dict(
 :func:`lstm_policy_kwargs`)."""
 
 
-def mlp_policy_kwargs() -> dict[str, Any]:
+def _width(width: int) -> int:
+    if isinstance(width, bool) or int(width) != width or int(width) < 1:
+        raise ValueError(f"width must be an integer >= 1, got {width!r}")
+    return int(width)
+
+
+def mlp_policy_kwargs(width: int = 128) -> dict[str, Any]:
     """Return a fresh copy of :data:`MLP_POLICY_KWARGS` that the caller may modify.
 
+    :param width: units of each hidden layer (paper: 128)
     :return: ``policy_kwargs`` for PPO ``"MlpPolicy"``
     """
-    return copy.deepcopy(MLP_POLICY_KWARGS)
+    kwargs = copy.deepcopy(MLP_POLICY_KWARGS)
+    width = _width(width)
+    kwargs["net_arch"] = dict(pi=[width, width], vf=[width, width])
+    return kwargs
 
 
-def lstm_policy_kwargs() -> dict[str, Any]:
+def lstm_policy_kwargs(width: int = 128) -> dict[str, Any]:
     """Return a fresh copy of :data:`LSTM_POLICY_KWARGS` that the caller may modify.
 
+    :param width: units of the embedding and of the LSTM state (paper: 128)
     :return: ``policy_kwargs`` for RecurrentPPO ``"MlpLstmPolicy"``
     """
-    return copy.deepcopy(LSTM_POLICY_KWARGS)
+    kwargs = copy.deepcopy(LSTM_POLICY_KWARGS)
+    width = _width(width)
+    kwargs["features_extractor_kwargs"] = dict(features_dim=width)
+    kwargs["lstm_hidden_size"] = width
+    return kwargs

@@ -1,0 +1,201 @@
+"""The training recipe: one preset of hyperparameters that every entry point reads.
+
+The CLI (``sb3-selfplay train``), :class:`~sb3_selfplay.trainer.SelfPlayTrainer`, the rl-zoo3
+files in ``zoo_configs/`` (generated from here: ``python -m sb3_selfplay.presets zoo_configs``)
+and the examples all start from :func:`preset`. ``docs/hyperparameters.md`` lists each value
+next to the paper's and says why they differ.
+
+Bansal et al. (2018) trained on 409,600 samples per iteration with minibatches of 5,120 on 4
+GPUs; this recipe is sized for one CPU machine, so batches and rollouts are smaller, the
+learning rate is lower to match, and the annealing and curriculum lengths are given in
+timesteps of this smaller scale.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+from typing import Any
+
+from .view import ENV_IDS
+
+__all__ = [
+    "ALGOS",
+    "PAPER",
+    "PRESET_KEYS",
+    "ZOO_ALGOS",
+    "policy_kwargs",
+    "preset",
+    "write_zoo_configs",
+]
+
+#: the algorithms of the recipe: SB3's PPO with an MLP, sb3-contrib's RecurrentPPO with an LSTM
+ALGOS = ("ppo", "recurrentppo")
+#: rl-zoo3's names of :data:`ALGOS`
+ZOO_ALGOS = {"ppo": "ppo", "recurrentppo": "ppo_lstm"}
+
+_COMMON: dict[str, Any] = {
+    "n_envs": 4,  # measured: 4 envs in one process beat 2 subprocess workers on 2 cores
+    "vec_env": "dummy",
+    "learning_rate": 3e-4,
+    "gamma": 0.995,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+    "width": 128,
+    "snapshot_every": 1,
+}
+_BY_ALGO: dict[str, dict[str, Any]] = {
+    "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},
+    # 512 >= the 500-step episodes, so every rollout holds a whole episode for GAE
+    "recurrentppo": {"n_steps": 512, "batch_size": 512, "n_epochs": 3},
+}
+#: timesteps over which alpha goes from 1 to 0 (and randomization from 0 to 1)
+_ANNEAL_TIMESTEPS = 1_000_000
+#: the paper anneals Kick and Defend twice as long (1000 iterations instead of 500)
+_ANNEAL_FACTOR = {"kick-and-defend": 2}
+#: delta of opponent sampling: the paper found 0 best for ants, 0.5 for humanoids (Tables 1-2)
+_DELTA = {"ant": 0.0, "humanoid": 0.5}
+
+#: every key :func:`preset` returns
+PRESET_KEYS = tuple(
+    sorted({*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps"})
+)
+
+#: the paper's values, for the table in docs/hyperparameters.md
+PAPER: dict[str, Any] = {
+    "learning_rate": 1e-3,
+    "gamma": 0.995,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "n_epochs": "6 (MLP), 3 (LSTM)",
+    "batch_size": 5120,
+    "rollout": 409_600,
+    "width": 128,
+    "delta": "0 (ant), 0.5 (humanoid)",
+    "anneal": "500 iterations (1000 for Kick and Defend)",
+    "curriculum": "on (section 5.4.1), schedule not given",
+}
+
+
+def _short(env_id: str) -> str:
+    short = env_id.split("/", 1)[1] if env_id.startswith("sb3_selfplay/") else env_id
+    if short not in ENV_IDS:
+        valid = ", ".join(f"sb3_selfplay/{name}" for name in ENV_IDS)
+        raise ValueError(f"unknown env id {env_id!r}; valid ids: {valid}")
+    return short
+
+
+def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
+    """The recipe's hyperparameters for one env id and algorithm.
+
+    :param env_id: a registered id, with or without the ``sb3_selfplay/`` namespace
+    :param algo: ``"ppo"`` (MLP) or ``"recurrentppo"`` (LSTM)
+    :return: a fresh dict with the keys :data:`PRESET_KEYS`
+    :raises ValueError: for an unknown id or algorithm
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; expected one of {list(ALGOS)}")
+    game = ENV_IDS[_short(env_id)].game
+    body = "ant" if game.endswith("-ants") else "humanoid"
+    anneal = _ANNEAL_TIMESTEPS * _ANNEAL_FACTOR.get(game, 1)
+    values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
+    values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
+    return values
+
+
+def policy_kwargs(algo: str, width: int = 128) -> dict[str, Any]:
+    """The paper's networks (:mod:`sb3_selfplay.policies`) for ``algo`` at ``width`` units."""
+    from .policies import lstm_policy_kwargs, mlp_policy_kwargs
+
+    return mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+
+
+# ----------------------------------------------------------------------- rl-zoo3 files
+_ZOO_HEADER = """\
+# rl-zoo3 hyperparameters for sb3-selfplay ({what}). GENERATED from sb3_selfplay/presets.py:
+#   python -m sb3_selfplay.presets zoo_configs
+# Train:
+#   python -m rl_zoo3.train --algo {zoo_algo} --env sb3_selfplay/SumoAnts-v0 \\
+#       --gym-packages sb3_selfplay --conf-file zoo_configs/{file}
+# SelfPlayCallback snapshots every rollout and points the envs at the store. Symmetric games
+# train with seat "random" so each snapshot can play either seat. An asymmetric id trains one
+# role; its snapshots never play the other role, so it faces the initial opponent unless
+# opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
+# docs/hyperparameters.md compares every value with the paper's.
+"""
+
+
+def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
+    spec = ENV_IDS[env_id]
+    width = values["width"]
+    if algo == "ppo":
+        kwargs = (f'"dict(net_arch=dict(pi=[{width}, {width}], vf=[{width}, {width}]), '
+                  'activation_fn=nn.Tanh)"')
+        policy = "MlpPolicy"
+    else:
+        kwargs = ("\"__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
+                  f'.lstm_policy_kwargs({width})"')
+        policy = "MlpLstmPolicy"
+    env_kwargs = [f"    delta: {values['delta']}"]
+    if spec.role is None:
+        env_kwargs.append("    seat: random")
+    lines = [
+        f"sb3_selfplay/{env_id}:",
+        f"  n_envs: {values['n_envs']}",
+        "  n_timesteps: !!float 2e7",
+        f"  policy: '{policy}'",
+        '  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"',
+        "  env_kwargs:",
+        *env_kwargs,
+    ]
+    for key in ("n_steps", "batch_size", "n_epochs"):
+        lines.append(f"  {key}: {values[key]}")
+    lines.append(f"  learning_rate: !!float {values['learning_rate']:g}")
+    for key in ("gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm"):
+        lines.append(f"  {key}: {values[key]}")
+    lines += [
+        f"  policy_kwargs: {kwargs}",
+        "  callback:",
+        "    - sb3_selfplay.callbacks.SelfPlayCallback:",
+        f"        anneal_timesteps: {values['anneal_timesteps']}",
+        f"        curriculum_timesteps: {values['curriculum_timesteps']}",
+        f"        snapshot_every: {values['snapshot_every']}",
+    ]
+    return lines
+
+
+def zoo_config_text(algo: str) -> str:
+    """The text of the rl-zoo3 file for ``algo`` (``zoo_configs/ppo.yml`` or ``ppo_lstm.yml``)."""
+    zoo_algo = ZOO_ALGOS[algo]
+    what = "MLP policies, PPO" if algo == "ppo" else "LSTM policies, sb3-contrib RecurrentPPO"
+    parts = [_ZOO_HEADER.format(what=what, zoo_algo=zoo_algo, file=f"{zoo_algo}.yml")]
+    for env_id in ENV_IDS:
+        parts.append("\n".join(_zoo_entry(env_id, algo, preset(env_id, algo))) + "\n")
+    return "\n".join(parts)
+
+
+def write_zoo_configs(directory: str | Path) -> list[Path]:
+    """Write ``ppo.yml`` and ``ppo_lstm.yml`` for rl-zoo3 into ``directory``.
+
+    :param directory: the target folder (created if missing)
+    :return: the written files
+    """
+    folder = Path(directory)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for algo in ALGOS:
+        path = folder / f"{ZOO_ALGOS[algo]}.yml"
+        path.write_text(zoo_config_text(algo))
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit("usage: python -m sb3_selfplay.presets DIRECTORY  (writes the rl-zoo3 files)")
+    for written_path in write_zoo_configs(sys.argv[1]):
+        print(f"wrote {written_path}")

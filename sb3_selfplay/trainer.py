@@ -1,0 +1,578 @@
+"""The paper's training method end to end: pools of policies, both roles, resume after a crash.
+
+Bansal et al. (2018) train every policy against frozen past versions of its opponents (section
+5.2), in a pool of several policies (5.4.2: "in each rollout for a particular policy one of the
+other policies is selected at random as the opponent (in symmetric games, the same policy can
+also be an opponent)"). :class:`SelfPlayTrainer` does this on one machine:
+
+* symmetric games (Sumo, Run to Goal): ``pool`` members ``m0, m1, ...``; each episode of a
+  member draws a member uniformly (itself included), then a version of that member's history
+  by ``delta``;
+* asymmetric games (You Shall Not Pass, Kick and Defend): both roles train together, ``pool``
+  members per role (``kicker0, ...`` and ``keeper0, ...``), each drawing from the other role's
+  members; a snapshot records its role, so it only ever plays that seat.
+
+Members train round-robin, one rollout per turn, in one process, or split over ``workers``
+processes that share the run directory (each reads the others' snapshots as they appear).
+
+The run directory::
+
+    run.json                      what was trained: env, algo, pool, hyperparameters
+    store/<member>/v*.safetensors the training store: only what training should face
+    final/<member>/v*.safetensors the final policies, apart from the training store
+    checkpoints/<member>/         state.json (the commit point) + params-*.pt + vecnorm-*.npz
+    logs/<member>/progress.jsonl  SB3's logger, one JSON object per rollout (appended)
+
+A checkpoint (written every ``checkpoint_every`` rollouts, at the end and on Ctrl-C) holds the
+model with its optimizer state, the ``VecNormalize`` statistics, the timesteps and the RNG
+states. It is loaded with ``torch.load(weights_only=True)`` and ``numpy.load`` without pickle,
+so resuming runs no code from the directory. ``resume=True`` continues every member: snapshot
+versions continue with no gap and no reuse, α and the randomization level continue from the
+member's timesteps. Episodes that were running at a crash are lost.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import KVWriter, Logger
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+from .callbacks import SelfPlayCallback
+from .envs import GAMES
+from .presets import ALGOS, PRESET_KEYS, policy_kwargs, preset
+from .store import SnapshotStore
+from .view import ENV_IDS
+
+__all__ = ["Member", "MemberSpec", "SelfPlayTrainer", "TrainerError", "member_specs"]
+
+_logger = logging.getLogger(__name__)
+
+RUN_FILE = "run.json"
+RUN_FORMAT = 1
+STORE = "store"
+FINAL = "final"
+CHECKPOINTS = "checkpoints"
+LOGS = "logs"
+_NAMESPACE = "sb3_selfplay/"
+
+
+class TrainerError(ValueError):
+    """Bad trainer input or run directory (the CLI prints it as one line, status 2)."""
+
+
+# ------------------------------------------------------------------------------ members
+@dataclass(frozen=True)
+class MemberSpec:
+    """One policy of the pool.
+
+    :param name: its name in the store (``m0``, ``kicker1``, ...)
+    :param env_id: the registered id it trains on (its role's id in asymmetric games)
+    :param role: its role in an asymmetric game, ``None`` in a symmetric one
+    :param opponents: the members its episodes draw opponents from
+    """
+
+    name: str
+    env_id: str
+    role: str | None
+    opponents: tuple[str, ...]
+
+
+def _short_id(env_id: str) -> str:
+    short = env_id[len(_NAMESPACE):] if env_id.startswith(_NAMESPACE) else env_id
+    if short not in ENV_IDS:
+        valid = ", ".join(_NAMESPACE + name for name in ENV_IDS)
+        raise TrainerError(f"unknown env id {env_id!r}; valid ids: {valid}")
+    return short
+
+
+def member_specs(env_id: str, pool: int) -> list[MemberSpec]:
+    """The members of a run: ``pool`` per role, each with the members it plays against.
+
+    :param env_id: a registered id; for an asymmetric game either role's id
+    :param pool: members per role (the paper used 3)
+    :return: the members, in training order
+    """
+    if isinstance(pool, bool) or int(pool) != pool or int(pool) < 1:
+        raise TrainerError(f"pool must be an integer >= 1 (members per role), got {pool!r}")
+    pool = int(pool)
+    game = ENV_IDS[_short_id(env_id)].game
+    roles = [(short, spec.role) for short, spec in ENV_IDS.items() if spec.game == game]
+    if len(roles) == 1:  # symmetric: everyone plays everyone, itself included
+        names = tuple(f"m{i}" for i in range(pool))
+        return [MemberSpec(name, _NAMESPACE + roles[0][0], None, names) for name in names]
+    by_role = {role: tuple(f"{role}{i}" for i in range(pool)) for _, role in roles}
+    specs = []
+    for short, role in roles:
+        (other,) = [r for r in by_role if r != role]
+        specs += [MemberSpec(name, _NAMESPACE + short, role, by_role[other])
+                  for name in by_role[role]]
+    return specs
+
+
+class JSONLinesOutput(KVWriter):
+    """SB3 logger output: one JSON object per dump, appended (a resumed run keeps its log)."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.file = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed by close())
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]],
+              step: int = 0) -> None:
+        row = {"step": int(step)}
+        for key, value in key_values.items():
+            if isinstance(value, (int, float, np.integer, np.floating)):
+                row[key] = float(value) if np.isfinite(value) else None
+            elif isinstance(value, str):
+                row[key] = value
+        self.file.write(json.dumps(row) + "\n")
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Write ``path`` through a temporary file, fsync, rename: readers see old or new."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    write(tmp)
+    with open(tmp, "rb+") as handle:
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+class Member:
+    """One policy of the pool: its vec env, model, callbacks, logger and checkpoints.
+
+    :param spec: who it is
+    :param run_dir: the run directory
+    :param algo: ``"ppo"`` or ``"recurrentppo"``
+    :param hyperparams: the full preset (see :mod:`sb3_selfplay.presets`)
+    :param seed: its seed
+    :param game_kwargs: game keyword arguments (e.g. ``max_steps``)
+    :param device: torch device
+    :param tensorboard_log: also log to TensorBoard in this folder
+    """
+
+    def __init__(self, spec: MemberSpec, run_dir: Path, algo: str, hyperparams: dict[str, Any],
+                 seed: int, game_kwargs: dict[str, Any], device: str = "cpu",
+                 tensorboard_log: str | None = None) -> None:
+        from sb3_contrib import RecurrentPPO
+        from stable_baselines3 import PPO
+
+        self.spec = spec
+        self.name = spec.name
+        self.role = spec.role
+        self.run_dir = run_dir
+        self.hyperparams = hyperparams
+        store_dir = run_dir / STORE
+        store_dir.mkdir(parents=True, exist_ok=True)
+        # opponents come from the store from the first episode on (never the view's default)
+        env_kwargs: dict[str, Any] = {"delta": hyperparams["delta"], "opponent": str(store_dir),
+                                      "pool": list(spec.opponents), **game_kwargs}
+        if spec.role is None:
+            env_kwargs["seat"] = "random"  # every snapshot must be able to play either seat
+        vec_cls = SubprocVecEnv if hyperparams["vec_env"] == "subproc" else DummyVecEnv
+        venv = make_vec_env("sb3_selfplay:" + spec.env_id, n_envs=int(hyperparams["n_envs"]),
+                            seed=seed, vec_env_cls=vec_cls, env_kwargs=env_kwargs)
+        self.venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
+                                 gamma=hyperparams["gamma"])
+        cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
+        self.model = cls(
+            policy, self.venv, n_steps=int(hyperparams["n_steps"]),
+            batch_size=int(hyperparams["batch_size"]), n_epochs=int(hyperparams["n_epochs"]),
+            learning_rate=float(hyperparams["learning_rate"]), gamma=hyperparams["gamma"],
+            gae_lambda=hyperparams["gae_lambda"], clip_range=hyperparams["clip_range"],
+            ent_coef=hyperparams["ent_coef"], vf_coef=hyperparams["vf_coef"],
+            max_grad_norm=hyperparams["max_grad_norm"],
+            policy_kwargs=policy_kwargs(algo, int(hyperparams["width"])), seed=seed,
+            device=device, verbose=0)
+        outputs: list[KVWriter] = [JSONLinesOutput(run_dir / LOGS / self.name / "progress.jsonl")]
+        if tensorboard_log:
+            from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+            outputs.append(TensorBoardOutputFormat(str(Path(tensorboard_log) / self.name)))
+        self.model.set_logger(Logger(str(run_dir / LOGS / self.name), outputs))
+        self.callback = SelfPlayCallback(
+            str(run_dir / STORE), snapshot_every=int(hyperparams["snapshot_every"]),
+            anneal_timesteps=int(hyperparams["anneal_timesteps"]),
+            curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
+            delta=hyperparams["delta"], name=self.name, pool=list(spec.opponents),
+            set_opponents=False)
+        self.store = SnapshotStore(run_dir / STORE)
+        self.rollouts_since_checkpoint = 0
+
+    # ---- state
+    @property
+    def num_timesteps(self) -> int:
+        """Timesteps this member has trained."""
+        return int(self.model.num_timesteps)
+
+    @property
+    def rollout_size(self) -> int:
+        """Timesteps of one rollout (``n_steps * n_envs``)."""
+        return int(self.model.n_steps) * int(self.venv.num_envs)
+
+    @property
+    def latest_snapshot(self) -> Path | None:
+        """The newest snapshot of this member in the training store."""
+        version = self.store.latest_version(self.name)
+        return None if version is None else self.store.path(self.name, version)
+
+    def tags(self) -> dict[str, str | None]:
+        """The game and role its snapshots record."""
+        return dict(self.venv.env_method("snapshot_tags", indices=[0])[0])
+
+    def save_initial_snapshot(self) -> None:
+        """Put the untrained policy in the store, so opponents exist before anyone trains."""
+        if self.store.latest_version(self.name) is None:
+            self.store.save_model(self.model, name=self.name, **self.tags())
+
+    # ---- training
+    def train_rollouts(self, rollouts: int = 1) -> None:
+        """Collect and learn from ``rollouts`` more rollouts."""
+        self.model.learn(rollouts * self.rollout_size, callback=self.callback,
+                         reset_num_timesteps=False, progress_bar=False)
+        self.rollouts_since_checkpoint += rollouts
+
+    # ---- checkpoints
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.run_dir / CHECKPOINTS / self.name
+
+    def save_checkpoint(self) -> Path:
+        """Write an atomic checkpoint; ``state.json`` is written last and names its files."""
+        folder = self.checkpoint_dir
+        folder.mkdir(parents=True, exist_ok=True)
+        stamp = f"{self.num_timesteps:012d}"
+        params = folder / f"params-{stamp}.pt"
+        stats = folder / f"vecnorm-{stamp}.npz"
+        _atomic_write(params, lambda tmp: torch.save(self.model.get_parameters(), tmp))
+        obs_rms, ret_rms = self.venv.obs_rms, self.venv.ret_rms
+        np_state = np.random.get_state()
+        arrays = {
+            "obs_mean": obs_rms.mean, "obs_var": obs_rms.var, "obs_count": [obs_rms.count],
+            "ret_mean": [ret_rms.mean], "ret_var": [ret_rms.var], "ret_count": [ret_rms.count],
+            "returns": self.venv.returns, "torch_rng": torch.get_rng_state().numpy(),
+            "numpy_rng_keys": np_state[1], "numpy_rng_pos": [np_state[2]],
+        }
+
+        def write_npz(tmp: Path) -> None:
+            with open(tmp, "wb") as handle:
+                np.savez(handle, **{k: np.asarray(v) for k, v in arrays.items()})
+
+        _atomic_write(stats, write_npz)
+        state = {
+            "member": self.name, "role": self.role, "env_id": self.spec.env_id,
+            "num_timesteps": self.num_timesteps, "n_updates": int(self.model._n_updates),
+            "rollouts": int(self.callback.snapshots.rollouts),
+            "observation_shape": list(self.venv.observation_space.shape or ()),
+            "action_shape": list(self.venv.action_space.shape or ()),
+            "params": params.name, "vecnorm": stats.name, "saved": time.time(),
+        }
+        _atomic_write(folder / "state.json",
+                      lambda tmp: tmp.write_text(json.dumps(state, indent=1)))
+        for old in folder.iterdir():  # what the new state.json no longer names
+            if old.name not in (params.name, stats.name, "state.json") and not \
+                    old.name.startswith("."):
+                old.unlink(missing_ok=True)
+        self.rollouts_since_checkpoint = 0
+        return folder / "state.json"
+
+    def has_checkpoint(self) -> bool:
+        return (self.checkpoint_dir / "state.json").is_file()
+
+    def load_checkpoint(self) -> None:
+        """Continue from the checkpoint: weights, optimizer, statistics, counters, RNG."""
+        folder = self.checkpoint_dir
+        try:
+            state = json.loads((folder / "state.json").read_text())
+            shapes = (tuple(state["observation_shape"]), tuple(state["action_shape"]))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise TrainerError(f"checkpoint {folder / 'state.json'} is unreadable: {exc}") from exc
+        found = (tuple(self.venv.observation_space.shape or ()),
+                 tuple(self.venv.action_space.shape or ()))
+        if shapes != found:
+            raise TrainerError(
+                f"checkpoint {folder} was made for observation/action shapes {shapes}, but "
+                f"{self.spec.env_id} has {found}; it belongs to another game or body")
+        try:
+            params = torch.load(folder / state["params"], map_location="cpu", weights_only=True)
+            self.model.set_parameters(params, exact_match=True, device=self.model.device)
+            with np.load(folder / state["vecnorm"], allow_pickle=False) as data:
+                self.venv.obs_rms.mean = data["obs_mean"].copy()
+                self.venv.obs_rms.var = data["obs_var"].copy()
+                self.venv.obs_rms.count = float(data["obs_count"][0])
+                self.venv.ret_rms.mean = float(data["ret_mean"][0])
+                self.venv.ret_rms.var = float(data["ret_var"][0])
+                self.venv.ret_rms.count = float(data["ret_count"][0])
+                torch.set_rng_state(torch.from_numpy(data["torch_rng"].copy()))
+                np.random.set_state(("MT19937", data["numpy_rng_keys"].copy(),
+                                     int(data["numpy_rng_pos"][0]), 0, 0.0))
+        except (OSError, ValueError, KeyError, RuntimeError) as exc:
+            raise TrainerError(f"checkpoint {folder} is corrupt: {exc}") from exc
+        self.model.num_timesteps = int(state["num_timesteps"])
+        self.model._n_updates = int(state["n_updates"])
+        self.callback.snapshots.rollouts = int(state["rollouts"])
+
+    def close(self) -> None:
+        self.model.logger.close()
+        self.venv.close()
+
+
+# ------------------------------------------------------------------------------ trainer
+def _resolve_hyperparams(env_id: str, algo: str, overrides: dict[str, Any] | None
+                         ) -> dict[str, Any]:
+    values = preset(env_id, algo)
+    for key, value in (overrides or {}).items():
+        if key not in PRESET_KEYS:
+            raise TrainerError(f"unknown hyperparameter {key!r}; known: {', '.join(PRESET_KEYS)}")
+        if value is not None:
+            values[key] = value
+    if values["vec_env"] not in ("dummy", "subproc"):
+        raise TrainerError(f"vec_env must be 'dummy' or 'subproc', got {values['vec_env']!r}")
+    rollout = int(values["n_steps"]) * int(values["n_envs"])
+    if int(values["batch_size"]) > rollout:
+        raise TrainerError(f"batch_size {values['batch_size']} exceeds the rollout size "
+                           f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})")
+    if int(values["batch_size"]) < 2:
+        raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
+    return values
+
+
+class SelfPlayTrainer:
+    """Train a pool of policies by self-play, round-robin, with checkpoints and resume.
+
+    :param env_id: a registered id (for an asymmetric game, either role's id: both train)
+    :param run_dir: the run directory (created; see the module docstring for its layout)
+    :param pool: members per role (paper: 3)
+    :param algo: ``"ppo"`` (MLP) or ``"recurrentppo"`` (LSTM)
+    :param hyperparams: overrides of :func:`~sb3_selfplay.presets.preset` (keys
+        :data:`~sb3_selfplay.presets.PRESET_KEYS`; ``None`` values keep the preset)
+    :param seed: seed of member ``i`` is ``seed + i``
+    :param resume: continue the run in ``run_dir`` from its checkpoints
+    :param max_steps: episode length limit of the game (default: the game's own, 500)
+    :param checkpoint_every: rollouts of a member between its checkpoints
+    :param progress_bar: show a progress bar over all members' timesteps
+    :param members: train only these member names (the others are trained by other processes
+        on the same run directory); default all
+    :param device: torch device
+    :param tensorboard_log: also log to TensorBoard here
+    :param verbose: 1 prints checkpoints and the summary
+    """
+
+    def __init__(self, env_id: str, run_dir: str | os.PathLike[str], pool: int = 1,
+                 algo: str = "ppo", hyperparams: dict[str, Any] | None = None, seed: int = 0,
+                 resume: bool = False, max_steps: int | None = None,
+                 checkpoint_every: int = 10, progress_bar: bool = False,
+                 members: Sequence[str] | None = None, device: str = "cpu",
+                 tensorboard_log: str | None = None, verbose: int = 0) -> None:
+        if algo not in ALGOS:
+            raise TrainerError(f"unknown algo {algo!r}; expected one of {list(ALGOS)}")
+        self.env_id = _NAMESPACE + _short_id(env_id)
+        self.game = ENV_IDS[_short_id(env_id)].game
+        self.run_dir = Path(run_dir)
+        if self.run_dir.exists() and not self.run_dir.is_dir():
+            raise TrainerError(f"run directory {str(self.run_dir)!r} exists and is not a folder")
+        if isinstance(checkpoint_every, bool) or int(checkpoint_every) < 1:
+            raise TrainerError(f"checkpoint_every must be >= 1, got {checkpoint_every!r}")
+        self.checkpoint_every = int(checkpoint_every)
+        self.progress_bar = bool(progress_bar)
+        self.verbose = int(verbose)
+        config = self._run_config(pool, algo, hyperparams, seed, max_steps, resume)
+        self.config = config
+        self.algo = config["algo"]
+        self.hyperparams = config["hyperparams"]
+        self.specs = member_specs(self.env_id, config["pool"])
+        wanted = [spec.name for spec in self.specs] if members is None else list(members)
+        unknown = sorted(set(wanted) - {spec.name for spec in self.specs})
+        if unknown:
+            raise TrainerError(f"unknown members {unknown}; this run has "
+                               f"{[spec.name for spec in self.specs]}")
+        game_kwargs = {} if config["max_steps"] is None else {"max_steps": config["max_steps"]}
+        self.members: list[Member] = []
+        try:
+            for index, spec in enumerate(self.specs):
+                if spec.name not in wanted:
+                    continue
+                member = Member(spec, self.run_dir, self.algo, self.hyperparams,
+                                config["seed"] + index, game_kwargs, device, tensorboard_log)
+                self.members.append(member)
+                if resume and member.has_checkpoint():
+                    member.load_checkpoint()
+            if resume and not any(member.has_checkpoint() for member in self.members):
+                raise TrainerError(f"--resume: no checkpoint in {self.run_dir / CHECKPOINTS}")
+            for member in self.members:
+                member.save_initial_snapshot()
+        except BaseException:
+            self.close()
+            raise
+
+    # ---- run directory
+    def _run_config(self, pool: int, algo: str, hyperparams: dict[str, Any] | None, seed: int,
+                    max_steps: int | None, resume: bool) -> dict[str, Any]:
+        path = self.run_dir / RUN_FILE
+        if path.is_file():
+            try:
+                found = json.loads(path.read_text())
+                found_game, found_env = found["game"], found["env_id"]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise TrainerError(f"{path} is not a run description: {exc}") from exc
+            if found_game != self.game:
+                raise TrainerError(f"run directory {self.run_dir} was made for {found_env} "
+                                   f"({found_game}), not {self.env_id}; choose another --run-dir")
+            if not resume:
+                raise TrainerError(f"run directory {self.run_dir} already holds a run of "
+                                   f"{found_env}; pass --resume to continue it, or choose a new "
+                                   "--run-dir")
+            return found
+        if resume:
+            raise TrainerError(f"--resume: no checkpoint in {self.run_dir} (no {RUN_FILE})")
+        member_specs(self.env_id, pool)  # validates pool
+        config = {
+            "format": RUN_FORMAT, "env_id": self.env_id, "game": self.game, "algo": algo,
+            "pool": int(pool), "seed": int(seed), "max_steps": max_steps,
+            "hyperparams": _resolve_hyperparams(self.env_id, algo, hyperparams),
+            "created": time.time(),
+        }
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        _atomic_write(path, lambda tmp: tmp.write_text(json.dumps(config, indent=1)))
+        return config
+
+    @property
+    def store(self) -> SnapshotStore:
+        """The training store."""
+        return SnapshotStore(self.run_dir / STORE)
+
+    # ---- training
+    def learn(self, timesteps: int, on_progress: Callable[[int, int], None] | None = None
+              ) -> SelfPlayTrainer:
+        """Train every member round-robin until each has ``timesteps`` timesteps.
+
+        Checkpoints every ``checkpoint_every`` rollouts of a member, at the end, and on
+        Ctrl-C (``KeyboardInterrupt`` and ``SIGTERM``; the exception is re-raised).
+
+        :param timesteps: target timesteps per member (counted over the whole run, so calling
+            again with a larger number continues)
+        :param on_progress: called with (timesteps done, timesteps to do) after every rollout
+        :return: self
+        """
+        if isinstance(timesteps, bool) or int(timesteps) < 1:
+            raise TrainerError(f"timesteps must be an integer >= 1, got {timesteps!r}")
+        target = int(timesteps)
+        total = target * len(self.members)
+
+        def done() -> int:
+            return sum(min(m.num_timesteps, target) for m in self.members)
+
+        bar = self._bar(total, done()) if self.progress_bar else None
+        previous = signal.getsignal(signal.SIGTERM)
+        if previous in (signal.SIG_DFL, None):
+            signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
+            while True:
+                pending = [m for m in self.members if m.num_timesteps < target]
+                if not pending:
+                    break
+                for member in pending:
+                    member.train_rollouts(1)
+                    if member.rollouts_since_checkpoint >= self.checkpoint_every:
+                        member.save_checkpoint()
+                    progress = done()
+                    if bar is not None:
+                        bar.n = progress
+                        bar.refresh()
+                    if on_progress is not None:
+                        on_progress(progress, total)
+        except KeyboardInterrupt:
+            self.checkpoint()
+            raise
+        finally:
+            if previous in (signal.SIG_DFL, None):
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            if bar is not None:
+                bar.close()
+        self.checkpoint()
+        return self
+
+    @staticmethod
+    def _bar(total: int, initial: int):
+        from tqdm import TqdmExperimentalWarning
+        from tqdm.rich import tqdm
+
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", category=TqdmExperimentalWarning)
+            return tqdm(total=total, initial=initial, unit="steps", desc="self-play")
+
+    def checkpoint(self) -> None:
+        """Checkpoint every member now."""
+        for member in self.members:
+            member.save_checkpoint()
+
+    def save_finals(self) -> dict[str, Path]:
+        """Save each member's current policy into ``final/`` (apart from the training store).
+
+        :return: member name -> snapshot file
+        """
+        finals = SnapshotStore(self.run_dir / FINAL)
+        return {m.name: finals.save_model(m.model, name=m.name, **m.tags()).path
+                for m in self.members}
+
+    def summary(self, players: dict[str, Path] | None = None, n_games: int = 20,
+                panel: Sequence[str] = ("zero", "random"), seed: int = 0,
+                max_steps: int | None = None) -> list[dict[str, Any]]:
+        """Per member: timesteps, snapshot versions and win/draw/loss against a fixed panel.
+
+        :param players: member name -> snapshot file to evaluate (default: latest snapshots)
+        :param n_games: games against each panel player
+        :param panel: fixed opponents
+        :param seed: seed of the first game
+        :param max_steps: episode length limit for the games (default the run's)
+        :return: one row per member
+        """
+        from .evaluate import play_match
+
+        cls = GAMES[self.game][0]
+        game_kwargs = {}
+        steps = self.config["max_steps"] if max_steps is None else max_steps
+        if steps is not None:
+            game_kwargs["max_steps"] = steps
+        rows = []
+        for member in self.members:
+            path = (players or {}).get(member.name) or member.latest_snapshot
+            seat: int | str = ("alternate" if member.role is None
+                               else cls.roles.index(member.role))
+            row: dict[str, Any] = {"member": member.name, "timesteps": member.num_timesteps,
+                                   "versions": len(self.store.versions(member.name))}
+            for opponent in panel:
+                row[opponent] = play_match(self.game, str(path), opponent, n_games=n_games,
+                                           seat_a=seat, seed=seed, game_kwargs=game_kwargs)
+            rows.append(row)
+        return rows
+
+    def close(self) -> None:
+        """Close every member's envs and logs."""
+        for member in self.members:
+            member.close()
+
+    def __enter__(self) -> SelfPlayTrainer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
