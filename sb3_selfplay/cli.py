@@ -3,8 +3,10 @@
 Examples::
 
     sb3-selfplay envs
-    sb3-selfplay train sb3_selfplay/SumoAnts-v0 --timesteps 200000 --snapshot-dir runs/sumo
-    sb3-selfplay evaluate sumo-ants runs/sumo/final/v00000001.safetensors random --games 100
+    sb3-selfplay train sb3_selfplay/SumoAnts-v0 --run-dir runs/sumo --timesteps 200000
+    sb3-selfplay train KickAndDefendKicker-v0 --run-dir runs/kick --pool 3 --workers 2
+    sb3-selfplay train SumoAnts-v0 --run-dir runs/sumo --timesteps 400000 --resume
+    sb3-selfplay evaluate sumo-ants runs/sumo/final/m0/v00000001.safetensors random --games 100
     sb3-selfplay evaluate sumo-ants ref:agent-zoo/agent-zoo_sumo_ants_agent_parameters-v1.pkl zero
     sb3-selfplay crossplay sumo-ants random zero runs/sumo/main/v00000010.safetensors --plot cp.png
 
@@ -21,7 +23,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import sys
-import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -110,15 +111,6 @@ def _seat_a(value: str) -> int | str:
     if value == "alternate":
         return value
     raise argparse.ArgumentTypeError(f"expected 0, 1 or alternate, got {value!r}")
-
-
-def _learner_seat(value: str) -> int | str:
-    """Parse ``--seat`` of ``train``: ``0``, ``1`` or ``random``."""
-    if value in ("0", "1"):
-        return int(value)
-    if value == "random":
-        return value
-    raise argparse.ArgumentTypeError(f"expected 0, 1 or random, got {value!r}")
 
 
 # ------------------------------------------------------------------------------- players
@@ -248,84 +240,80 @@ def _print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
               .rstrip())
 
 
-def _cmd_train(args: argparse.Namespace) -> int:
-    """``train``: self-play PPO / RecurrentPPO on a registered id; saves a final snapshot."""
-    import torch
-    from sb3_contrib import RecurrentPPO
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-    from tqdm import TqdmExperimentalWarning
+#: train flags that override the preset (flag dest -> preset key)
+_PRESET_FLAGS = {
+    "n_envs": "n_envs", "vec_env": "vec_env", "n_steps": "n_steps", "batch_size": "batch_size",
+    "n_epochs": "n_epochs", "learning_rate": "learning_rate", "gamma": "gamma",
+    "width": "width", "delta": "delta", "anneal_timesteps": "anneal_timesteps",
+    "curriculum_timesteps": "curriculum_timesteps", "snapshot_every": "snapshot_every",
+}
 
-    from .callbacks import SelfPlayCallback
-    from .policies import lstm_policy_kwargs, mlp_policy_kwargs
-    from .store import SnapshotStore
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    """``train``: self-play training of a pool (both roles in asymmetric games) in a run dir."""
+    import torch
+
+    from .trainer import SelfPlayTrainer, TrainerError, evaluate_members, train_in_workers
 
     if args.tensorboard_log and importlib.util.find_spec("tensorboard") is None:
         raise CLIError("--tensorboard-log needs the tensorboard package (pip install tensorboard)")
-    snapshot_dir = Path(args.snapshot_dir)
-    if snapshot_dir.exists() and not snapshot_dir.is_dir():
-        raise CLIError(f"--snapshot-dir {str(snapshot_dir)!r} exists and is not a directory")
-    spec = ENV_IDS[args.env_id[len(NAMESPACE) :]]
-    env_kwargs: dict[str, Any] = {"delta": args.delta}
-    if spec.role is None:
-        env_kwargs["seat"] = args.seat
-    elif args.seat != "random":
-        raise CLIError(f"{args.env_id} fixes the learner's role ({spec.role}); drop --seat")
-    if args.max_steps is not None:
-        env_kwargs["max_steps"] = args.max_steps
-    rollout = args.n_steps * args.n_envs
-    batch_size = args.batch_size or min(1024, rollout)
-    if batch_size > rollout:
-        raise CLIError(f"--batch-size {batch_size} exceeds the rollout size "
-                       f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})")
-
+    overrides = {key: getattr(args, dest) for dest, key in _PRESET_FLAGS.items()}
     torch.set_num_threads(max(1, int(args.torch_threads)))
-    venv = make_vec_env("sb3_selfplay:" + args.env_id, n_envs=args.n_envs, seed=args.seed,
-                        vec_env_cls=SubprocVecEnv if args.n_envs > 1 else DummyVecEnv,
-                        env_kwargs=env_kwargs)
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=args.gamma)
+    kwargs: dict[str, Any] = dict(
+        env_id=args.env_id, run_dir=args.run_dir, pool=args.pool, algo=args.algo,
+        hyperparams=overrides, seed=args.seed, resume=args.resume, max_steps=args.max_steps,
+        checkpoint_every=args.checkpoint_every, device=args.device)
     try:
-        common = dict(n_steps=args.n_steps, batch_size=batch_size, n_epochs=args.n_epochs,
-                      learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=0.95,
-                      clip_range=0.2, ent_coef=0.0, seed=args.seed, device=args.device,
-                      tensorboard_log=args.tensorboard_log, verbose=args.verbose)
-        model: Any
-        if args.algo == "ppo":
-            model = PPO("MlpPolicy", venv, policy_kwargs=mlp_policy_kwargs(), **common)
+        if args.workers > 1:
+            finals = train_in_workers(kwargs, args.timesteps, args.workers,
+                                      progress_bar=not args.no_progress_bar)
+            game, run_max_steps = _run_game(Path(args.run_dir))
         else:
-            model = RecurrentPPO("MlpLstmPolicy", venv, policy_kwargs=lstm_policy_kwargs(),
-                                 **common)
-        callback = SelfPlayCallback(str(snapshot_dir), anneal_timesteps=args.anneal_timesteps,
-                                    curriculum_timesteps=args.curriculum_timesteps,
-                                    delta=args.delta, verbose=args.verbose)
-        with warnings.catch_warnings():  # SB3's bar is tqdm.rich, which warns it is "alpha"
-            warnings.filterwarnings("ignore", category=TqdmExperimentalWarning)
-            model.learn(args.timesteps, callback=callback,
-                        progress_bar=not args.no_progress_bar,
-                        tb_log_name=f"{args.algo}_{args.env_id[len(NAMESPACE):]}")
-        store = SnapshotStore(snapshot_dir)
-        final = store.save_model(model, vec_normalize=venv, name="final")
-        versions = store.versions("main")
-        outcomes = callback.outcomes.totals
-        episodes = sum(outcomes.values())
-        print(f"trained {args.algo} on {args.env_id} for {model.num_timesteps} timesteps; "
-              f"{len(versions)} snapshots in {snapshot_dir / 'main'}")
-        if episodes:
-            print(f"training episodes: {episodes} ({outcomes['win']} won, {outcomes['draw']} "
-                  f"drawn, {outcomes['loss']} lost against past selves)")
-        if args.save:
-            save = Path(args.save)
-            save = save if save.suffix else save.with_suffix(".zip")
-            save.parent.mkdir(parents=True, exist_ok=True)
-            model.save(save)
-            stats = save.with_name(save.stem + "_vecnormalize.pkl")
-            venv.save(str(stats))
-            print(f"model saved to {save} (VecNormalize statistics: {stats})")
-        print(f"final snapshot: {final.path}")
-    finally:
-        venv.close()
+            trainer = SelfPlayTrainer(**kwargs, progress_bar=not args.no_progress_bar,
+                                      tensorboard_log=args.tensorboard_log,
+                                      verbose=args.verbose)
+            with trainer:
+                try:
+                    trainer.learn(args.timesteps)
+                except KeyboardInterrupt:
+                    print(f"interrupted; checkpoints saved in {Path(args.run_dir) / 'checkpoints'}"
+                          f" (continue with --resume)", file=sys.stderr)
+                    return 130
+                finals = trainer.save_finals()
+                if args.save:
+                    for member in trainer.members:
+                        folder = Path(args.save)
+                        folder.mkdir(parents=True, exist_ok=True)
+                        member.model.save(folder / f"{member.name}.zip")
+                        member.venv.save(str(folder / f"{member.name}_vecnormalize.pkl"))
+                    print(f"SB3 models and VecNormalize statistics saved in {args.save}")
+            game, run_max_steps = trainer.game, trainer.config["max_steps"]
+        rows = evaluate_members(args.run_dir, game, dict(finals), n_games=args.eval_games,
+                                max_steps=run_max_steps)
+    except TrainerError as exc:
+        raise CLIError(str(exc)) from exc
+    print(f"run directory: {args.run_dir} (training store: store/, final policies: final/)")
+    header = ("member", "timesteps", "versions", "vs zero W/D/L", "vs random W/D/L")
+    table = []
+    for row in rows:
+        cells = [row["member"], str(row["timesteps"]), str(row["versions"])]
+        for panel in ("zero", "random"):
+            result = row[panel]
+            low, high = result.win_interval
+            cells.append(f"{result.wins}/{result.draws}/{result.losses} "
+                         f"(win {result.win_rate:.0%}, 95% CI {low:.0%}-{high:.0%})")
+        table.append(cells)
+    _print_table(header, table)
+    for name, path in finals.items():
+        print(f"final snapshot of {name}: {path}")
     return 0
+
+
+def _run_game(run_dir: Path) -> tuple[str, int | None]:
+    import json
+
+    config = json.loads((run_dir / "run.json").read_text())
+    return config["game"], config["max_steps"]
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -429,36 +417,59 @@ def build_parser() -> argparse.ArgumentParser:
     envs.set_defaults(func=_cmd_envs)
 
     train = commands.add_parser(
-        "train", help="self-play training on a registered env id",
-        description="Self-play PPO/RecurrentPPO with the paper's policies, VecNormalize and "
-                    "SelfPlayCallback; saves a final snapshot (store name 'final').")
+        "train", help="self-play training of a pool of policies in a run directory",
+        description="Self-play as in the paper: a pool of K policies per role (asymmetric games "
+                    "train both roles together), each playing frozen past versions of the pool "
+                    "drawn by delta; the exploration reward is annealed and the world "
+                    "randomization raised. Hyperparameters default to the preset in "
+                    "sb3_selfplay/presets.py (docs/hyperparameters.md). Checkpoints every few "
+                    "rollouts and on Ctrl-C; --resume continues. Ends with a table of each "
+                    "member's win/draw/loss against zero and random opponents.")
     train.add_argument("env_id", metavar="ENV_ID", type=_env_id,
                        help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)")
-    train.add_argument("--timesteps", type=_positive_int, required=True,
-                       help="total environment steps")
-    train.add_argument("--snapshot-dir", required=True, help="snapshot store directory")
+    train.add_argument("--run-dir", required=True, metavar="DIR",
+                       help="run directory: store/, final/, checkpoints/, logs/, run.json")
+    train.add_argument("--pool", type=_positive_int, default=1, metavar="K",
+                       help="policies per role (paper: 3); default 1")
     train.add_argument("--algo", choices=ALGOS, default="ppo",
                        help="ppo (MLP policy) or recurrentppo (LSTM policy); default ppo")
-    train.add_argument("--n-envs", type=_positive_int, default=2,
-                       help="parallel envs (subprocesses when > 1); default 2")
-    train.add_argument("--n-steps", type=_positive_int, default=2048,
-                       help="rollout length per env; default 2048")
-    train.add_argument("--batch-size", type=_positive_int, default=None,
-                       help="minibatch size; default min(1024, n_steps * n_envs)")
-    train.add_argument("--n-epochs", type=_positive_int, default=6,
-                       help="epochs per update (paper: 6)")
-    train.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
-    train.add_argument("--gamma", type=float, default=0.995, help="discount (paper: 0.995)")
-    train.add_argument("--delta", type=_unit_float, default=0.5,
-                       help="opponent sampling threshold in [0, 1]; default 0.5")
-    train.add_argument("--seat", type=_learner_seat, default="random",
-                       help="learner's seat in symmetric games: 0, 1 or random (default)")
-    train.add_argument("--anneal-timesteps", type=_positive_int, default=None,
-                       help="anneal the exploration reward to 0 over this many timesteps "
-                            "(default: 500 rollouts, as in the paper)")
-    train.add_argument("--curriculum-timesteps", type=_non_negative_int, default=None,
-                       help="raise world randomization from 0 to 1 over this many timesteps "
-                            "(default: full randomization throughout)")
+    train.add_argument("--timesteps", type=_positive_int, default=1_000_000,
+                       help="timesteps per member (counted over the whole run); default 1e6")
+    train.add_argument("--workers", type=_positive_int, default=1, metavar="W",
+                       help="processes sharing the run directory (members are split among "
+                            "them); default 1: members train round-robin in this process")
+    train.add_argument("--resume", action="store_true",
+                       help="continue the run in --run-dir from its checkpoints")
+    preset_group = train.add_argument_group(
+        "hyperparameters", "default: the preset for ENV_ID and --algo (sb3_selfplay.presets)")
+    preset_group.add_argument("--n-envs", type=_positive_int, default=None,
+                              help="envs per member")
+    preset_group.add_argument("--vec-env", choices=("dummy", "subproc"), default=None,
+                              help="run each member's envs in this process or in subprocesses")
+    preset_group.add_argument("--n-steps", type=_positive_int, default=None,
+                              help="rollout length per env")
+    preset_group.add_argument("--batch-size", type=_positive_int, default=None,
+                              help="minibatch size")
+    preset_group.add_argument("--n-epochs", type=_positive_int, default=None,
+                              help="epochs per update (paper: 6 MLP, 3 LSTM)")
+    preset_group.add_argument("--learning-rate", type=float, default=None)
+    preset_group.add_argument("--gamma", type=float, default=None, help="discount (paper 0.995)")
+    preset_group.add_argument("--width", type=_positive_int, default=None,
+                              help="hidden units (paper: 128)")
+    preset_group.add_argument("--delta", type=_unit_float, default=None,
+                              help="opponent sampling threshold in [0, 1]")
+    preset_group.add_argument("--anneal-timesteps", type=_positive_int, default=None,
+                              help="anneal the exploration reward from 1 to 0 over this many "
+                                   "timesteps")
+    preset_group.add_argument("--curriculum-timesteps", type=_non_negative_int, default=None,
+                              help="raise world randomization from 0 to 1 over this many "
+                                   "timesteps (0: full randomization throughout)")
+    preset_group.add_argument("--snapshot-every", type=_positive_int, default=None,
+                              help="rollouts between snapshots (paper: 1)")
+    train.add_argument("--checkpoint-every", type=_positive_int, default=10,
+                       help="rollouts of a member between its checkpoints; default 10")
+    train.add_argument("--eval-games", type=_positive_int, default=20,
+                       help="games against each of zero and random in the final table")
     train.add_argument("--max-steps", type=_positive_int, default=None,
                        help="episode length limit of the game (default: the game's own)")
     train.add_argument("--seed", type=_non_negative_int, default=0)
@@ -467,8 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="torch CPU threads (small networks: 1 is usually fastest)")
     train.add_argument("--tensorboard-log", default=None, metavar="DIR",
                        help="TensorBoard log directory")
-    train.add_argument("--save", default=None, metavar="PATH",
-                       help="also save the SB3 model (.zip) and its VecNormalize statistics")
+    train.add_argument("--save", default=None, metavar="DIR",
+                       help="also save each member as an SB3 model (.zip) with its "
+                            "VecNormalize statistics in this folder")
     train.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     train.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
     train.set_defaults(func=_cmd_train)

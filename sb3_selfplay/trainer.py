@@ -56,7 +56,16 @@ from .presets import ALGOS, PRESET_KEYS, policy_kwargs, preset
 from .store import SnapshotStore
 from .view import ENV_IDS
 
-__all__ = ["Member", "MemberSpec", "SelfPlayTrainer", "TrainerError", "member_specs"]
+__all__ = [
+    "Member",
+    "MemberSpec",
+    "SelfPlayTrainer",
+    "TrainerError",
+    "evaluate_members",
+    "member_specs",
+    "prepare_run",
+    "train_in_workers",
+]
 
 _logger = logging.getLogger(__name__)
 
@@ -371,6 +380,8 @@ class SelfPlayTrainer:
     :param device: torch device
     :param tensorboard_log: also log to TensorBoard here
     :param verbose: 1 prints checkpoints and the summary
+    :param attach: join a run that another process prepared in ``run_dir`` (its ``run.json``
+        decides everything); members with a checkpoint continue from it
     """
 
     def __init__(self, env_id: str, run_dir: str | os.PathLike[str], pool: int = 1,
@@ -378,7 +389,8 @@ class SelfPlayTrainer:
                  resume: bool = False, max_steps: int | None = None,
                  checkpoint_every: int = 10, progress_bar: bool = False,
                  members: Sequence[str] | None = None, device: str = "cpu",
-                 tensorboard_log: str | None = None, verbose: int = 0) -> None:
+                 tensorboard_log: str | None = None, verbose: int = 0,
+                 attach: bool = False) -> None:
         if algo not in ALGOS:
             raise TrainerError(f"unknown algo {algo!r}; expected one of {list(ALGOS)}")
         self.env_id = _NAMESPACE + _short_id(env_id)
@@ -391,7 +403,9 @@ class SelfPlayTrainer:
         self.checkpoint_every = int(checkpoint_every)
         self.progress_bar = bool(progress_bar)
         self.verbose = int(verbose)
-        config = self._run_config(pool, algo, hyperparams, seed, max_steps, resume)
+        config = (self._read_run_config() if attach else
+                  prepare_run(self.env_id, self.run_dir, pool, algo, hyperparams, seed,
+                              max_steps, resume))
         self.config = config
         self.algo = config["algo"]
         self.hyperparams = config["hyperparams"]
@@ -410,9 +424,9 @@ class SelfPlayTrainer:
                 member = Member(spec, self.run_dir, self.algo, self.hyperparams,
                                 config["seed"] + index, game_kwargs, device, tensorboard_log)
                 self.members.append(member)
-                if resume and member.has_checkpoint():
+                if (resume or attach) and member.has_checkpoint():
                     member.load_checkpoint()
-            if resume and not any(member.has_checkpoint() for member in self.members):
+            if resume and not attach and not any(m.has_checkpoint() for m in self.members):
                 raise TrainerError(f"--resume: no checkpoint in {self.run_dir / CHECKPOINTS}")
             for member in self.members:
                 member.save_initial_snapshot()
@@ -421,34 +435,16 @@ class SelfPlayTrainer:
             raise
 
     # ---- run directory
-    def _run_config(self, pool: int, algo: str, hyperparams: dict[str, Any] | None, seed: int,
-                    max_steps: int | None, resume: bool) -> dict[str, Any]:
+    def _read_run_config(self) -> dict[str, Any]:
         path = self.run_dir / RUN_FILE
-        if path.is_file():
-            try:
-                found = json.loads(path.read_text())
-                found_game, found_env = found["game"], found["env_id"]
-            except (OSError, ValueError, KeyError, TypeError) as exc:
-                raise TrainerError(f"{path} is not a run description: {exc}") from exc
-            if found_game != self.game:
-                raise TrainerError(f"run directory {self.run_dir} was made for {found_env} "
-                                   f"({found_game}), not {self.env_id}; choose another --run-dir")
-            if not resume:
-                raise TrainerError(f"run directory {self.run_dir} already holds a run of "
-                                   f"{found_env}; pass --resume to continue it, or choose a new "
-                                   "--run-dir")
-            return found
-        if resume:
-            raise TrainerError(f"--resume: no checkpoint in {self.run_dir} (no {RUN_FILE})")
-        member_specs(self.env_id, pool)  # validates pool
-        config = {
-            "format": RUN_FORMAT, "env_id": self.env_id, "game": self.game, "algo": algo,
-            "pool": int(pool), "seed": int(seed), "max_steps": max_steps,
-            "hyperparams": _resolve_hyperparams(self.env_id, algo, hyperparams),
-            "created": time.time(),
-        }
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        _atomic_write(path, lambda tmp: tmp.write_text(json.dumps(config, indent=1)))
+        try:
+            config = json.loads(path.read_text())
+            found_game = config["game"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise TrainerError(f"{path} is not a run description: {exc}") from exc
+        if found_game != self.game:
+            raise TrainerError(f"run directory {self.run_dir} was made for {found_game}, "
+                               f"not {self.env_id}")
         return config
 
     @property
@@ -542,25 +538,11 @@ class SelfPlayTrainer:
         :param max_steps: episode length limit for the games (default the run's)
         :return: one row per member
         """
-        from .evaluate import play_match
-
-        cls = GAMES[self.game][0]
-        game_kwargs = {}
         steps = self.config["max_steps"] if max_steps is None else max_steps
-        if steps is not None:
-            game_kwargs["max_steps"] = steps
-        rows = []
-        for member in self.members:
-            path = (players or {}).get(member.name) or member.latest_snapshot
-            seat: int | str = ("alternate" if member.role is None
-                               else cls.roles.index(member.role))
-            row: dict[str, Any] = {"member": member.name, "timesteps": member.num_timesteps,
-                                   "versions": len(self.store.versions(member.name))}
-            for opponent in panel:
-                row[opponent] = play_match(self.game, str(path), opponent, n_games=n_games,
-                                           seat_a=seat, seed=seed, game_kwargs=game_kwargs)
-            rows.append(row)
-        return rows
+        players = {m.name: (players or {}).get(m.name) or m.latest_snapshot
+                   for m in self.members}
+        return evaluate_members(self.run_dir, self.game, players, n_games=n_games, panel=panel,
+                                seed=seed, max_steps=steps)
 
     def close(self) -> None:
         """Close every member's envs and logs."""
@@ -576,3 +558,192 @@ class SelfPlayTrainer:
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+def prepare_run(env_id: str, run_dir: str | os.PathLike[str], pool: int, algo: str,
+                hyperparams: dict[str, Any] | None, seed: int, max_steps: int | None,
+                resume: bool) -> dict[str, Any]:
+    """Write ``run.json`` for a new run, or read and check it to resume one.
+
+    :return: the run description
+    :raises TrainerError: for a directory made for another game, a run that exists without
+        ``resume``, or ``resume`` without a run
+    """
+    if algo not in ALGOS:
+        raise TrainerError(f"unknown algo {algo!r}; expected one of {list(ALGOS)}")
+    env_id = _NAMESPACE + _short_id(env_id)
+    game = ENV_IDS[_short_id(env_id)].game
+    run_dir = Path(run_dir)
+    path = run_dir / RUN_FILE
+    if path.is_file():
+        try:
+            found = json.loads(path.read_text())
+            found_game, found_env = found["game"], found["env_id"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise TrainerError(f"{path} is not a run description: {exc}") from exc
+        if found_game != game:
+            raise TrainerError(f"run directory {run_dir} was made for {found_env} "
+                               f"({found_game}), not {env_id}; choose another --run-dir")
+        if not resume:
+            raise TrainerError(f"run directory {run_dir} already holds a run of "
+                               f"{found_env}; pass --resume to continue it, or choose a new "
+                               "--run-dir")
+        return found
+    if resume:
+        raise TrainerError(f"--resume: no checkpoint in {run_dir} (no {RUN_FILE})")
+    member_specs(env_id, pool)  # validates pool
+    config = {
+        "format": RUN_FORMAT, "env_id": env_id, "game": game, "algo": algo,
+        "pool": int(pool), "seed": int(seed), "max_steps": max_steps,
+        "hyperparams": _resolve_hyperparams(env_id, algo, hyperparams),
+        "created": time.time(),
+    }
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _atomic_write(path, lambda tmp: tmp.write_text(json.dumps(config, indent=1)))
+    return config
+
+
+def evaluate_members(run_dir: str | os.PathLike[str], game: str,
+                     players: dict[str, Path | None], n_games: int = 20,
+                     panel: Sequence[str] = ("zero", "random"), seed: int = 0,
+                     max_steps: int | None = None) -> list[dict[str, Any]]:
+    """Per member: timesteps, snapshot versions and win/draw/loss against a fixed panel.
+
+    :param run_dir: the run directory (for the versions and checkpointed timesteps)
+    :param game: the game name
+    :param players: member name -> snapshot file to evaluate
+    :param n_games: games against each panel player
+    :param panel: fixed opponents (``"zero"``, ``"random"``, snapshot files)
+    :param seed: seed of the first game
+    :param max_steps: episode length limit of the games
+    :return: one row per member: ``member``, ``timesteps``, ``versions`` and a
+        :class:`~sb3_selfplay.evaluate.MatchResult` per panel player
+    """
+    from .evaluate import play_match
+
+    run_dir = Path(run_dir)
+    roles = GAMES[game][0].roles
+    store = SnapshotStore(run_dir / STORE)
+    game_kwargs = {} if max_steps is None else {"max_steps": max_steps}
+    rows = []
+    for name, path in players.items():
+        state_file = run_dir / CHECKPOINTS / name / "state.json"
+        state = json.loads(state_file.read_text()) if state_file.is_file() else {}
+        role = state.get("role")
+        if path is None:
+            raise TrainerError(f"member {name} has no snapshot to evaluate")
+        seat: int | str = "alternate" if role is None else roles.index(role)
+        row: dict[str, Any] = {"member": name, "timesteps": state.get("num_timesteps"),
+                               "versions": len(store.versions(name))}
+        for opponent in panel:
+            row[opponent] = play_match(game, str(path), opponent, n_games=n_games, seat_a=seat,
+                                       seed=seed, game_kwargs=game_kwargs)
+        rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------ workers
+def _worker_main(index: int, names: list[str], options: dict[str, Any], timesteps: int,
+                 queue: Any) -> None:
+    """One worker process: train ``names`` of the run prepared in ``options["run_dir"]``."""
+    torch.set_num_threads(1)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        with SelfPlayTrainer(options["env_id"], options["run_dir"], attach=True, members=names,
+                             checkpoint_every=options["checkpoint_every"],
+                             device=options["device"]) as trainer:
+            trainer.learn(timesteps, on_progress=lambda done, _: queue.put(("progress", index,
+                                                                              done)))
+            trainer.save_finals()
+        queue.put(("done", index, ""))
+    except KeyboardInterrupt:
+        queue.put(("interrupted", index, ""))
+        raise SystemExit(130) from None
+    except BaseException as exc:  # reported to the parent, which stops the run
+        queue.put(("error", index, f"{type(exc).__name__}: {exc}"))
+        raise SystemExit(1) from None
+
+
+def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: int,
+                     progress_bar: bool = True) -> dict[str, Path]:
+    """Train a run's members in ``workers`` processes sharing one run directory.
+
+    The run is prepared here (``run.json``, or checked on resume); member ``i`` trains in
+    worker ``i % workers``. Each worker checkpoints its own members and reads the others'
+    snapshots from the store as they appear. If one worker fails, the others are stopped
+    (they checkpoint on ``SIGTERM``) and :class:`TrainerError` names the cause.
+
+    :param trainer_kwargs: :class:`SelfPlayTrainer` keyword arguments (``env_id``,
+        ``run_dir``, ``pool``, ``algo``, ``hyperparams``, ``seed``, ``resume``,
+        ``max_steps``, ``checkpoint_every``, ``device``)
+    :param timesteps: target timesteps per member
+    :param workers: number of processes (at most the number of members)
+    :param progress_bar: show one bar over all members
+    :return: member name -> final snapshot file
+    """
+    import multiprocessing as mp
+    import queue as queue_module
+
+    kwargs = dict(trainer_kwargs)
+    env_id = _NAMESPACE + _short_id(kwargs["env_id"])
+    run_dir = Path(kwargs["run_dir"])
+    resume = bool(kwargs.get("resume", False))
+    config = prepare_run(env_id, run_dir, kwargs.get("pool", 1), kwargs.get("algo", "ppo"),
+                         kwargs.get("hyperparams"), kwargs.get("seed", 0),
+                         kwargs.get("max_steps"), resume)
+    specs = member_specs(env_id, config["pool"])
+    if resume and not any((run_dir / CHECKPOINTS / s.name / "state.json").is_file()
+                          for s in specs):
+        raise TrainerError(f"--resume: no checkpoint in {run_dir / CHECKPOINTS}")
+    if not 1 <= int(workers) <= len(specs):
+        raise TrainerError(f"workers must be between 1 and the {len(specs)} members of this "
+                           f"run, got {workers}")
+    groups = [[s.name for s in specs[i::workers]] for i in range(workers)]
+    options = {"env_id": env_id, "run_dir": str(run_dir), "device": kwargs.get("device", "cpu"),
+               "checkpoint_every": int(kwargs.get("checkpoint_every", 10))}
+    ctx = mp.get_context("spawn")
+    messages = ctx.Queue()
+    processes = [ctx.Process(target=_worker_main, args=(i, group, options, timesteps, messages),
+                             name=f"sb3-selfplay-worker-{i}") for i, group in enumerate(groups)]
+    for process in processes:
+        process.start()
+    done = [0] * workers
+    finished: set[int] = set()
+    failure: str | None = None
+    bar = SelfPlayTrainer._bar(timesteps * len(specs), 0) if progress_bar else None
+    try:
+        while len(finished) < workers and failure is None:
+            try:
+                kind, index, payload = messages.get(timeout=0.5)
+            except queue_module.Empty:
+                for i, process in enumerate(processes):  # a worker killed without a word
+                    if i not in finished and process.exitcode not in (None, 0):
+                        failure = (f"worker {i} (members {', '.join(groups[i])}) died with "
+                                   f"exit code {process.exitcode}")
+                continue
+            if kind == "progress":
+                done[index] = payload
+                if bar is not None:
+                    bar.n = sum(done)
+                    bar.refresh()
+            elif kind == "done":
+                finished.add(index)
+            elif kind == "error":
+                failure = f"worker {index} (members {', '.join(groups[index])}) failed: {payload}"
+            elif kind == "interrupted":
+                raise KeyboardInterrupt
+    finally:
+        if bar is not None:
+            bar.close()
+        for process in processes:
+            if process.is_alive() and failure is not None:
+                process.terminate()  # SIGTERM: the worker checkpoints, then exits
+        for process in processes:
+            process.join(timeout=120)
+            if process.is_alive():
+                process.kill()
+                process.join()
+    if failure is not None:
+        raise TrainerError(failure)
+    finals = SnapshotStore(run_dir / FINAL)
+    return {s.name: finals.path(s.name, finals.latest_version(s.name) or 1) for s in specs}
