@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import io
+import json
 import os
 import pickle
 import re
@@ -126,7 +127,7 @@ def test_unknown_game_is_a_usage_error(capsys):
 
 
 def test_unknown_env_id_lists_valid_ids(tmp_path, capsys):
-    assert main(["train", "Chess-v0", "--timesteps", "10", "--snapshot-dir",
+    assert main(["train", "Chess-v0", "--timesteps", "10", "--run-dir",
                  str(tmp_path)]) == 2
     err = _error(capsys)
     assert "error:" in err and "unknown env id 'Chess-v0'" in err
@@ -192,42 +193,48 @@ def test_bad_numbers_are_usage_errors(capsys):
 
 
 # ---------------------------------------------------------------------------------- train
+TINY = ["--n-envs", "1", "--n-steps", "64", "--batch-size", "64", "--max-steps", "40",
+        "--eval-games", "2"]
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory) -> tuple[Path, str]:
-    """A tiny PPO self-play run on Run to Goal Ants (CLI output, snapshot directory)."""
+    """A tiny PPO self-play run on Run to Goal Ants (run directory, CLI output)."""
     root = tmp_path_factory.mktemp("train")
-    snapshots = root / "snapshots"
-    argv = ["train", "RunToGoalAnts-v0", "--timesteps", "256", "--n-envs", "1", "--n-steps",
-            "64", "--max-steps", "40", "--snapshot-dir", str(snapshots), "--save",
-            str(root / "model")]
+    run = root / "run"
+    argv = ["train", "RunToGoalAnts-v0", "--timesteps", "256", *TINY, "--run-dir", str(run),
+            "--save", str(root / "models")]
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(argv) == 0
-    return snapshots, out.getvalue()
+    return run, out.getvalue()
 
 
-def test_train_writes_snapshots_and_final(trained):
-    snapshots, out = trained
-    store = SnapshotStore(snapshots)
-    assert len(store.versions("main")) >= 4  # initial + one per rollout after the first
-    assert store.versions("final") == [1]
-    final = store.path("final", 1)
-    assert f"final snapshot: {final}" in out
+def test_train_writes_snapshots_final_and_table(trained):
+    run, out = trained
+    store = SnapshotStore(run / "store")
+    assert store.names() == ["m0"]  # the training store holds only training snapshots
+    assert len(store.versions("m0")) >= 4  # initial + one per rollout after the first
+    final = SnapshotStore(run / "final").path("m0", 1)
+    assert f"final snapshot of m0: {final}" in out
     snapshot = load_snapshot(final)
     assert snapshot.info.policy_class == "ActorCriticPolicy"
     assert snapshot.observation_space.shape == (122,)
     assert snapshot.timestep == 256
     assert snapshot.obs_stats is not None
-    assert (snapshots.parent / "model.zip").is_file()
-    assert (snapshots.parent / "model_vecnormalize.pkl").is_file()
+    assert snapshot.info.game == "run-to-goal-ants" and snapshot.info.role is None
+    table = [line for line in out.splitlines() if line.startswith("m0 ")]
+    assert len(table) == 1 and " 256 " in table[0] and table[0].count("/") >= 4
+    assert (run.parent / "models" / "m0.zip").is_file()
+    assert (run.parent / "models" / "m0_vecnormalize.pkl").is_file()
 
 
 def test_trained_snapshot_plays_through_the_cli(trained, capsys):
-    snapshots, _ = trained
-    final = SnapshotStore(snapshots).path("final", 1)
+    run, _ = trained
+    final = SnapshotStore(run / "final").path("m0", 1)
     assert main(["evaluate", "run-to-goal-ants", str(final), "random", "--games", "2",
                  *SHORT]) == 0
-    assert "final/v00000001 vs random" in capsys.readouterr().out
+    assert "m0/v00000001 vs random" in capsys.readouterr().out
     # a Run to Goal snapshot does not fit Sumo's observations
     assert main(["evaluate", "sumo-ants", str(final), "random", *SHORT]) == 2
     err = _error(capsys)
@@ -235,35 +242,37 @@ def test_trained_snapshot_plays_through_the_cli(trained, capsys):
 
 
 def test_train_recurrent_ppo(tmp_path, capsys):
-    snapshots = tmp_path / "snapshots"
+    run = tmp_path / "run"
     assert main(["train", "sb3_selfplay/SumoAnts-v0", "--algo", "recurrentppo", "--timesteps",
-                 "64", "--n-envs", "1", "--n-steps", "32", "--max-steps", "20",
-                 "--snapshot-dir", str(snapshots), "--no-progress-bar"]) == 0
+                 "64", "--n-envs", "1", "--n-steps", "32", "--batch-size", "32",
+                 "--max-steps", "20", "--eval-games", "2", "--run-dir", str(run),
+                 "--no-progress-bar"]) == 0
     out = capsys.readouterr().out
-    final = SnapshotStore(snapshots).path("final", 1)
-    assert f"final snapshot: {final}" in out
+    final = SnapshotStore(run / "final").path("m0", 1)
+    assert f"final snapshot of m0: {final}" in out
     assert load_snapshot(final).info.policy_class == "RecurrentActorCriticPolicy"
+    assert json.loads((run / "run.json").read_text())["hyperparams"]["n_epochs"] == 3  # paper
 
 
 @pytest.mark.skipif(importlib.util.find_spec("tensorboard") is not None,
                     reason="tensorboard is installed")
 def test_tensorboard_log_without_tensorboard(tmp_path, capsys):
-    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--snapshot-dir",
+    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--run-dir",
                  str(tmp_path / "s"), "--tensorboard-log", str(tmp_path / "tb")]) == 2
     assert "needs the tensorboard package" in _error(capsys)
 
 
 def test_train_rejects_bad_options(tmp_path, capsys):
-    base = ["train", "KickAndDefendKicker-v0", "--timesteps", "64", "--snapshot-dir",
+    base = ["train", "KickAndDefendKicker-v0", "--timesteps", "64", "--run-dir",
             str(tmp_path / "s"), "--n-envs", "1", "--n-steps", "32"]
-    assert main([*base, "--seat", "1"]) == 2
-    assert "fixes the learner's role (kicker)" in _error(capsys)
     assert main([*base, "--batch-size", "64"]) == 2
     assert "exceeds the rollout size" in _error(capsys)
     assert main([*base, "--delta", "1.5"]) == 2
     assert "must be in [0, 1]" in _error(capsys)
+    assert main([*base, "--pool", "0"]) == 2
+    assert "must be >= 1" in _error(capsys)
     not_a_dir = tmp_path / "file"
     not_a_dir.write_text("x")
-    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--snapshot-dir",
+    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--run-dir",
                  str(not_a_dir)]) == 2
-    assert "is not a directory" in _error(capsys)
+    assert "is not a folder" in _error(capsys)

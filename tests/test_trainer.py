@@ -1,0 +1,204 @@
+"""The paper's training method end to end: roles, pools, resume, bad input (real short runs)."""
+
+from __future__ import annotations
+
+import json
+import re
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+import sb3_selfplay  # noqa: F401  (registers the ids)
+from sb3_selfplay.callbacks import ExplorationAnnealing, linear_schedule_value
+from sb3_selfplay.presets import preset
+from sb3_selfplay.store import SnapshotStore, load_snapshot
+from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError, member_specs
+
+TINY = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
+_VERSION = re.compile(r"^(.+)/v(\d{8})$")
+
+
+def _snapshot_of(env_id: str, store: SnapshotStore, name: str) -> Path:
+    """Save an untrained PPO policy of ``env_id``'s learner, tagged like training does."""
+    env = gymnasium.make(env_id)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0)
+    tags = env.unwrapped.snapshot_tags()
+    env.close()
+    return store.save_model(model, name=name, **tags).path
+
+
+# ----------------------------------------------------------------------- game and role
+@pytest.mark.parametrize(
+    ("learner", "same_role", "other_role"),
+    [
+        ("KickAndDefendKicker-v0", "KickAndDefendKicker-v0", "KickAndDefendKeeper-v0"),
+        ("YouShallNotPassRunner-v0", "YouShallNotPassRunner-v0", "YouShallNotPassBlocker-v0"),
+    ],
+)
+def test_view_plays_a_snapshot_only_in_its_role(tmp_path, learner, same_role, other_role):
+    store = SnapshotStore(tmp_path)
+    wrong = _snapshot_of("sb3_selfplay/" + same_role, store, "same")
+    env = gymnasium.make("sb3_selfplay/" + learner, opponent=str(tmp_path), max_steps=5)
+    with pytest.warns(UserWarning, match=re.escape(str(wrong))) as caught:
+        names = {env.reset(seed=i)[1]["opponent"] for i in range(6)}
+    assert names == {"random"}  # the learner's own role never takes the other seat
+    assert len([w for w in caught if "trained as" in str(w.message)]) == 1  # one warning
+    right = _snapshot_of("sb3_selfplay/" + other_role, store, "other")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the refused file is not warned about again
+        names = {env.reset(seed=i)[1]["opponent"] for i in range(6)}
+    assert names == {"other/v00000001"}
+    assert right.is_file()
+    # a fixed snapshot opponent of the wrong role is refused outright
+    with pytest.raises(ValueError, match="trained as"):
+        gymnasium.make("sb3_selfplay/" + learner, opponent=str(wrong))
+
+
+def test_view_refuses_a_snapshot_of_another_game(tmp_path):
+    # Run to Goal Humans and You Shall Not Pass have equal spaces (380): only the tag tells
+    humans = _snapshot_of("sb3_selfplay/RunToGoalHumans-v0", SnapshotStore(tmp_path), "m0")
+    env = gymnasium.make("sb3_selfplay/YouShallNotPassRunner-v0", opponent=str(tmp_path),
+                         max_steps=5)
+    with pytest.warns(UserWarning, match="trained for the game 'run-to-goal-humans'"):
+        assert env.reset(seed=0)[1]["opponent"] == "random"
+    with pytest.raises(ValueError, match="trained for 'run-to-goal-humans'"):
+        gymnasium.make("sb3_selfplay/YouShallNotPassRunner-v0", opponent=str(humans))
+
+
+def test_members_per_role():
+    specs = member_specs("sb3_selfplay/KickAndDefendKeeper-v0", 2)
+    assert [(s.name, s.role) for s in specs] == [("kicker0", "kicker"), ("kicker1", "kicker"),
+                                                 ("keeper0", "keeper"), ("keeper1", "keeper")]
+    assert all(s.opponents == ("keeper0", "keeper1") for s in specs if s.role == "kicker")
+    assert all(s.opponents == ("kicker0", "kicker1") for s in specs if s.role == "keeper")
+    symmetric = member_specs("SumoAnts-v0", 3)
+    assert all(s.opponents == ("m0", "m1", "m2") and s.role is None for s in symmetric)
+    with pytest.raises(TrainerError, match="pool must be an integer >= 1"):
+        member_specs("SumoAnts-v0", 0)
+
+
+# ----------------------------------------------------------------------------- pools
+def _opponents_seen(trainer: SelfPlayTrainer) -> dict[str, set[str]]:
+    return {m.name: set(m.callback.outcomes.opponents) for m in trainer.members}
+
+
+def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
+    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", pool=2, hyperparams=TINY,
+                         max_steps=16) as trainer:
+        trainer.learn(64 * 6)
+        store = trainer.store
+        assert store.names() == ["m0", "m1"]
+        for member in trainer.members:
+            assert len(store.versions(member.name)) >= 6  # every member's history is there
+            assert member.num_timesteps >= 64 * 6
+        seen = _opponents_seen(trainer)
+    for name, opponents in seen.items():
+        members = {_VERSION.match(o).group(1) for o in opponents}  # no "random": only snapshots
+        assert members <= {"m0", "m1"}, (name, opponents)
+    assert {_VERSION.match(o).group(1) for o in set().union(*seen.values())} == {"m0", "m1"}
+    for path in (tmp_path / "run" / "store").rglob("*.safetensors"):
+        info = load_snapshot(path).info
+        assert info.game == "sumo-ants" and info.role is None  # seat "random": either seat
+
+
+def test_asymmetric_roles_train_together_against_each_other(tmp_path):
+    with SelfPlayTrainer("KickAndDefendKicker-v0", tmp_path / "run", pool=1,
+                         hyperparams=TINY, max_steps=16) as trainer:
+        trainer.learn(64 * 4)
+        assert [(m.name, m.role) for m in trainer.members] == [("kicker0", "kicker"),
+                                                               ("keeper0", "keeper")]
+        seen = _opponents_seen(trainer)
+        store = trainer.store
+        roles = {name: {load_snapshot(store.path(name, v)).info.role
+                        for v in store.versions(name)} for name in store.names()}
+    assert roles == {"kicker0": {"kicker"}, "keeper0": {"keeper"}}
+    assert seen["kicker0"] and all(o.startswith("keeper0/") for o in seen["kicker0"])
+    assert seen["keeper0"] and all(o.startswith("kicker0/") for o in seen["keeper0"])
+
+
+# ---------------------------------------------------------------------------- resume
+def _alphas(log: Path) -> list[tuple[int, float]]:
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    return [(r["step"], r["selfplay/alpha"]) for r in rows if "selfplay/alpha" in r]
+
+
+def test_resume_continues_versions_alpha_and_logs(tmp_path):
+    run = tmp_path / "run"
+    anneal = 64 * 8
+    hyper = {**TINY, "anneal_timesteps": anneal, "curriculum_timesteps": anneal}
+    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=hyper, max_steps=16) as trainer:
+        trainer.learn(64 * 3)
+        versions = trainer.store.versions("m0")
+        first_log = _alphas(run / "logs" / "m0" / "progress.jsonl")
+    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+        member = trainer.members[0]
+        assert member.num_timesteps == 64 * 3
+        assert trainer.hyperparams["anneal_timesteps"] == anneal  # the run's own settings
+        trainer.learn(64 * 6)
+        after = trainer.store.versions("m0")
+    assert after[: len(versions)] == versions and after == list(range(1, len(after) + 1))
+    log = _alphas(run / "logs" / "m0" / "progress.jsonl")
+    assert log[: len(first_log)] == first_log  # appended, not rewritten
+    resumed = log[len(first_log):]
+    assert resumed, "the resumed run logged nothing"
+    for step, alpha in resumed:  # alpha at each rollout follows the schedule of the whole run
+        assert alpha == pytest.approx(linear_schedule_value(1, 0, anneal, step - 64), abs=1e-9)
+    assert resumed[0][1] < first_log[-1][1]  # it did not start again at 1
+
+
+def test_bad_run_directories(tmp_path):
+    run = tmp_path / "run"
+    with pytest.raises(TrainerError, match="no checkpoint"):
+        SelfPlayTrainer("SumoAnts-v0", run, resume=True)
+    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=TINY, max_steps=8) as trainer:
+        trainer.learn(64)
+    with pytest.raises(TrainerError, match="was made for sb3_selfplay/SumoAnts-v0"):
+        SelfPlayTrainer("RunToGoalAnts-v0", run, resume=True)
+    with pytest.raises(TrainerError, match="already holds a run"):
+        SelfPlayTrainer("SumoAnts-v0", run)
+    state_file = run / "checkpoints" / "m0" / "state.json"
+    state = json.loads(state_file.read_text())
+    state["observation_shape"] = [395]
+    state_file.write_text(json.dumps(state))
+    with pytest.raises(TrainerError, match=r"observation/action shapes .*395"):
+        SelfPlayTrainer("SumoAnts-v0", run, resume=True)
+    with pytest.raises(TrainerError, match="unknown hyperparameter 'lr'"):
+        SelfPlayTrainer("SumoAnts-v0", tmp_path / "other", hyperparams={"lr": 1e-3})
+
+
+# ------------------------------------------------------------------ paper defaults
+def test_preset_follows_the_paper_where_it_can():
+    assert preset("KickAndDefendKicker-v0")["anneal_timesteps"] == \
+        2 * preset("SumoHumans-v0")["anneal_timesteps"]
+    lstm = preset("SumoHumans-v0", "recurrentppo")
+    assert lstm["n_epochs"] == 3 and lstm["n_steps"] >= 500  # whole episodes for GAE
+    assert preset("SumoAnts-v0")["n_epochs"] == 6
+    assert preset("SumoAnts-v0")["delta"] == 0.0 and preset("SumoHumans-v0")["delta"] == 0.5
+    assert all(preset(i)["curriculum_timesteps"] > 0 for i in ("SumoAnts-v0", "RunToGoalAnts-v0"))
+
+
+def test_zoo_configs_are_generated_from_the_preset():
+    from sb3_selfplay.presets import zoo_config_text
+
+    root = Path(__file__).resolve().parents[1] / "zoo_configs"
+    for algo, name in (("ppo", "ppo.yml"), ("recurrentppo", "ppo_lstm.yml")):
+        assert (root / name).read_text() == zoo_config_text(algo), (
+            f"zoo_configs/{name} is stale: run python -m sb3_selfplay.presets zoo_configs")
+
+
+def test_annealing_continues_after_rl_zoo3_style_reload(tmp_path):
+    """rl-zoo3's -i loads a model and calls learn() again, which zeroes num_timesteps."""
+    env = gymnasium.make("sb3_selfplay/SumoAnts-v0", max_steps=8)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=2, seed=0)
+    model.learn(96)
+    model.save(tmp_path / "model.zip")
+    reloaded = PPO.load(tmp_path / "model.zip", env=env)
+    annealing = ExplorationAnnealing(anneal_timesteps=320)
+    reloaded.learn(32, callback=annealing)  # reset_num_timesteps=True, as rl-zoo3 does
+    assert annealing.offset == 96
+    assert annealing.value == pytest.approx(linear_schedule_value(1, 0, 320, 96))  # not 1
+    assert np.isclose(env.unwrapped.alpha, annealing.value)
