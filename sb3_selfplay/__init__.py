@@ -2,30 +2,31 @@
 
 Importing this package registers the gymnasium ids ``sb3_selfplay/<Game>-v0`` (gymnasium 1.x
 has no plugin entry points; ``rl_zoo3 --gym-packages sb3_selfplay`` and
-``gymnasium.make("sb3_selfplay:sb3_selfplay/SumoAnts-v0")`` import it).
+``gymnasium.make("sb3_selfplay:sb3_selfplay/SumoAnts-v0")`` import it). Registration is cheap:
+torch and SB3 are imported when a view is made (or :class:`SelfPlayEnv` is first used), so
+``import sb3_selfplay.envs`` stays free of them.
 """
 
 from __future__ import annotations
 
-import gymnasium
+from typing import TYPE_CHECKING, Any
 
-from .view import ENV_IDS, SelfPlayEnv
+from .registration import ENV_IDS, register_envs
+
+if TYPE_CHECKING:
+    from .view import SelfPlayEnv
 
 __version__ = "0.1.0"
 __all__ = ["ENV_IDS", "SelfPlayEnv", "__version__", "register_envs"]
 
 
-def register_envs() -> None:
-    """Register every view id with gymnasium (idempotent)."""
-    for env_id, spec in ENV_IDS.items():
-        full_id = f"sb3_selfplay/{env_id}"
-        if full_id in gymnasium.registry:
-            continue
-        kwargs = {"game": spec.game}
-        if spec.role is not None:
-            kwargs["role"] = spec.role
-        gymnasium.register(id=full_id, entry_point="sb3_selfplay.view:SelfPlayEnv",
-                           kwargs=kwargs)
+def __getattr__(name: str) -> Any:
+    # SelfPlayEnv lives with SB3-facing code (opponents, snapshots): import it on first use
+    if name == "SelfPlayEnv":
+        from .view import SelfPlayEnv
+
+        return SelfPlayEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 register_envs()

@@ -30,8 +30,8 @@ from .envs import GAMES, TwoPlayerGame
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
+from .registration import ENV_IDS
 from .store import Snapshot, SnapshotError, load_snapshot, snapshot_id
-from .view import ENV_IDS
 
 __all__ = ["CLIError", "build_parser", "main"]
 

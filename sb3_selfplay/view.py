@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium
@@ -17,32 +16,12 @@ import numpy as np
 
 from .envs import GAMES, TwoPlayerGame
 from .opponents import Opponent, RandomOpponent, make_opponent
+from .registration import ENV_IDS, ViewSpec
 from .sampling import OpponentSampler
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ViewSpec:
-    """What a registered id plays: the game and the learner's role."""
-
-    game: str
-    role: str | None  # None: symmetric game, the seat is chosen with ``seat``
-
-
-#: registered gymnasium id (without the ``sb3_selfplay/`` namespace) -> view spec
-ENV_IDS: dict[str, ViewSpec] = {
-    "SumoAnts-v0": ViewSpec("sumo-ants", None),
-    "SumoHumans-v0": ViewSpec("sumo-humans", None),
-    "RunToGoalAnts-v0": ViewSpec("run-to-goal-ants", None),
-    "RunToGoalHumans-v0": ViewSpec("run-to-goal-humans", None),
-    "YouShallNotPassRunner-v0": ViewSpec("you-shall-not-pass", "runner"),
-    "YouShallNotPassBlocker-v0": ViewSpec("you-shall-not-pass", "blocker"),
-    "KickAndDefendKicker-v0": ViewSpec("kick-and-defend", "kicker"),
-    "KickAndDefendKeeper-v0": ViewSpec("kick-and-defend", "keeper"),
-}
 
 
 class SelfPlayEnv(gymnasium.Env):
