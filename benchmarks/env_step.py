@@ -29,8 +29,8 @@ TARGET = 1.3
 
 
 def _game_kwargs(name: str) -> dict:
-    roles = GAMES[name][0].roles
-    return {} if roles == ("agent0", "agent1") else {"role": roles[0]}
+    cls = GAMES[name][0]
+    return {} if cls.symmetric else {"role": cls.roles[0]}
 
 
 def bench_game(name: str, steps: int, blocks: int,

@@ -11,7 +11,8 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     # Headless machines: render offscreen with EGL unless the user chose a backend.
     os.environ["MUJOCO_GL"] = "egl"
 
-from .game import GameResult, TwoPlayerGame  # noqa: E402
+from ._checks import unit_interval  # noqa: E402
+from .game import SYMMETRIC_ROLES, GameResult, TwoPlayerGame, mix_rewards  # noqa: E402
 from .kick_and_defend import KickAndDefendGame  # noqa: E402
 from .parallel import ParallelGame  # noqa: E402
 from .run_to_goal import RunToGoalGame, YouShallNotPassGame  # noqa: E402
@@ -19,6 +20,7 @@ from .sumo import SumoGame  # noqa: E402
 
 __all__ = [
     "GAMES",
+    "SYMMETRIC_ROLES",
     "GameResult",
     "KickAndDefendGame",
     "ParallelGame",
@@ -27,6 +29,8 @@ __all__ = [
     "TwoPlayerGame",
     "YouShallNotPassGame",
     "make_game",
+    "mix_rewards",
+    "unit_interval",
 ]
 
 #: game name -> (class, fixed constructor kwargs)
@@ -42,7 +46,7 @@ GAMES: dict[str, tuple[type[TwoPlayerGame], dict]] = {
 
 def make_game(name: str, parallel: bool = True, alpha: float = 1.0,
               **kwargs) -> ParallelGame | TwoPlayerGame:
-    """Build a two-player game by name.
+    """Build a two-player game by name: the one place a game is built from its name.
 
     :param name: one of :data:`GAMES` (``"sumo-ants"``, ``"sumo-humans"``, ...).
     :param parallel: return the PettingZoo Parallel face (default) or the raw game.

@@ -2,33 +2,47 @@
 
 A game returns, for each seat, its observation and an ``info`` dict holding the named dense
 reward terms, ``reward_dense`` and ``reward_sparse`` (nonzero on the last step only) and, on the
-last step, ``outcome`` (``"win"``, ``"loss"`` or ``"draw"``). How the two rewards are mixed is
-left to the caller (the single-agent view, or :class:`~sb3_selfplay.envs.parallel.ParallelGame`).
+last step, ``outcome`` (``"win"``, ``"loss"`` or ``"draw"``). The caller (the single-agent view,
+or :class:`~sb3_selfplay.envs.parallel.ParallelGame`) mixes the two with :func:`mix_rewards`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import gymnasium
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from ._checks import unit_interval
 from .bodies import AgentIndex
 from .scene import Scene
 
-__all__ = ["GameResult", "TwoPlayerGame", "yaw_quat"]
+__all__ = ["SYMMETRIC_ROLES", "GameResult", "TwoPlayerGame", "mix_rewards", "yaw_quat"]
 
 SEATS = (0, 1)
 WIN_REWARD = 1000.0
+#: the roles of a symmetric game, where either seat plays the same part
+SYMMETRIC_ROLES = ("agent0", "agent1")
 #: MuJoCo's own limit of a sane state value (``mjMAXVAL``; ``mju_isBad``)
 _MAX_STATE_VALUE = 1e10
 #: warnings MuJoCo raises (and then resets ``MjData``) when the state goes bad inside ``mj_step``:
 #: BADQPOS, BADQVEL, BADQACC, consecutive in ``mjtWarning``
 _BAD_STATE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS),
                             int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+
+
+def mix_rewards(alpha: float, dense: float, sparse: float) -> float:
+    """The reward a learner gets: ``alpha * dense + (1 - alpha) * sparse`` (paper section 3).
+
+    :param alpha: weight of the dense exploration reward, in [0, 1] (annealed from 1 to 0).
+    :param dense: the dense exploration reward of the step (``info["reward_dense"]``).
+    :param sparse: the sparse competition reward (``info["reward_sparse"]``, last step only).
+    """
+    return alpha * dense + (1.0 - alpha) * sparse
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -60,8 +74,10 @@ class TwoPlayerGame:
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
-    #: names of the two seats' roles; symmetric games use ("agent0", "agent1")
-    roles: tuple[str, str] = ("agent0", "agent1")
+    #: names of the two seats' roles; symmetric games use :data:`SYMMETRIC_ROLES`
+    roles: tuple[str, str] = SYMMETRIC_ROLES
+    #: whether the seats are interchangeable (derived from ``roles``; readable on the class)
+    symmetric: ClassVar[bool] = True
     name: str = "game"
     #: call :meth:`_after_substep` after every ``mj_step`` (contacts can be brief)
     tracks_contacts: bool = False
@@ -109,6 +125,10 @@ class TwoPlayerGame:
             spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64) for size in sizes
         )
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.symmetric = tuple(cls.roles) == SYMMETRIC_ROLES
+
     # ----------------------------------------------------------------- subclass interface
     def _build_scene(self) -> Scene:
         raise NotImplementedError
@@ -140,10 +160,7 @@ class TwoPlayerGame:
     # ----------------------------------------------------------------------- public API
     def set_randomization(self, level: float) -> None:
         """Set the randomization level in [0, 1]; it takes effect at the next reset."""
-        level = float(level)
-        if not 0.0 <= level <= 1.0 or not np.isfinite(level):
-            raise ValueError(f"randomization must be in [0, 1], got {level}")
-        self.randomization = level
+        self.randomization = unit_interval(level, "randomization")
 
     def uniform(self, low: float, high: float) -> float:
         """Draw from ``U(low, high)`` narrowed around its middle by the randomization level."""

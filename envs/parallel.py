@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from .game import TwoPlayerGame
+from ._checks import unit_interval
+from .game import TwoPlayerGame, mix_rewards
 
 __all__ = ["ParallelGame"]
 
@@ -15,7 +16,7 @@ class ParallelGame(ParallelEnv):
 
     Agent names are the game's roles (``"agent0"``/``"agent1"`` in symmetric games,
     ``"blocker"``/``"runner"``, ``"kicker"``/``"keeper"``). Each agent's reward is
-    ``alpha * dense + (1 - alpha) * sparse``.
+    ``alpha * dense + (1 - alpha) * sparse`` (:func:`~sb3_selfplay.envs.game.mix_rewards`).
 
     :param game: the game to expose.
     :param alpha: weight of the dense exploration reward, in [0, 1].
@@ -33,9 +34,8 @@ class ParallelGame(ParallelEnv):
         self.metadata = {**self.metadata, "name": game.name}
 
     def set_alpha(self, alpha: float) -> None:
-        if not 0.0 <= float(alpha) <= 1.0:
-            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-        self.alpha = float(alpha)
+        """Set the weight of the dense exploration reward, in [0, 1]."""
+        self.alpha = unit_interval(alpha, "alpha")
 
     def observation_space(self, agent: str):
         return self.game.observation_spaces[self._seat(agent)]
@@ -64,7 +64,7 @@ class ParallelGame(ParallelEnv):
             [actions[agent] for agent in self.possible_agents])
         names = self.possible_agents
         rewards = {
-            name: self.alpha * info["reward_dense"] + (1 - self.alpha) * info["reward_sparse"]
+            name: mix_rewards(self.alpha, info["reward_dense"], info["reward_sparse"])
             for name, info in zip(names, infos, strict=True)
         }
         obs = dict(zip(names, observations, strict=True))

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
+from .envs import unit_interval
 from .store import SnapshotStore
 
 __all__ = [
@@ -47,13 +48,6 @@ def _positive_int(value: int, what: str) -> int:
     if isinstance(value, bool) or int(value) != value or int(value) < 1:
         raise ValueError(f"{what} must be an integer >= 1, got {value!r}")
     return int(value)
-
-
-def _unit(value: float, what: str) -> float:
-    value = float(value)
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(f"{what} must be in [0, 1], got {value}")
-    return value
 
 
 class SnapshotCallback(BaseCallback):
@@ -114,8 +108,8 @@ class _EnvSchedule(BaseCallback):
         if isinstance(timesteps, bool) or int(timesteps) != timesteps or int(timesteps) < 0:
             raise ValueError(f"timesteps must be an integer >= 0, got {timesteps!r}")
         self.timesteps = int(timesteps)
-        self.start = _unit(start, "start")
-        self.end = _unit(end, "end")
+        self.start = unit_interval(start, "start")
+        self.end = unit_interval(end, "end")
         self.value = self.start
 
     def value_at(self, timestep: int) -> float:
@@ -275,7 +269,7 @@ class SelfPlayCallback(CallbackList):
             self.curriculum = RandomizationCurriculum(curriculum_timesteps,
                                                       start=randomization_start)
             callbacks.append(self.curriculum)
-        self.delta = None if delta is None else _unit(delta, "delta")
+        self.delta = None if delta is None else unit_interval(delta, "delta")
         self.set_opponents = bool(set_opponents)
         super().__init__(callbacks)
         self.verbose = verbose

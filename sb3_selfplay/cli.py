@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .envs import GAMES, TwoPlayerGame
+from .envs import GAMES, TwoPlayerGame, make_game, unit_interval
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
@@ -95,12 +95,9 @@ _non_negative_int = _int_at_least(0)
 def _unit_float(value: str) -> float:
     """Parse a float in [0, 1]."""
     try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
-    if not 0.0 <= number <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {number}")
-    return number
+        return unit_interval(value, "value")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _seat_a(value: str) -> int | str:
@@ -124,11 +121,7 @@ def _learner_seat(value: str) -> int | str:
 # ------------------------------------------------------------------------------- players
 def _build_game(game: str, max_steps: int | None) -> TwoPlayerGame:
     """Build a game by name, with an optional episode length limit."""
-    cls, fixed = GAMES[game]
-    kwargs: dict[str, Any] = dict(fixed)
-    if max_steps is not None:
-        kwargs["max_steps"] = max_steps
-    return cls(**kwargs)
+    return make_game(game, parallel=False, **_game_kwargs(max_steps))
 
 
 def _game_kwargs(max_steps: int | None) -> dict[str, Any]:
@@ -198,8 +191,8 @@ def _unique(labels: Sequence[str]) -> list[str]:
 
 def _check_symmetric(game: str, seat_a: int | str | None) -> int | str:
     """Resolve ``--seat-a``: alternate by default, explicit in asymmetric games."""
-    roles = GAMES[game][0].roles
-    symmetric = roles == ("agent0", "agent1")
+    cls = GAMES[game][0]
+    symmetric, roles = cls.symmetric, cls.roles
     if seat_a is None:
         seat_a = "alternate" if symmetric else None
     if seat_a is None or (seat_a == "alternate" and not symmetric):
@@ -234,7 +227,7 @@ def _cmd_envs(args: argparse.Namespace) -> int:
     print("games (for evaluate and crossplay):")
     for name in GAMES:
         game = built(name)
-        roles = " vs ".join(game.roles) if game.roles != ("agent0", "agent1") else "symmetric"
+        roles = "symmetric" if game.symmetric else " vs ".join(game.roles)
         print(f"  {name} ({roles})")
     for game in games.values():
         game.close()
@@ -382,8 +375,8 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
                             progress=not args.no_progress_bar)
     except ValueError as exc:
         raise CLIError(str(exc)) from exc
-    symmetric = GAMES[args.game][0].roles == ("agent0", "agent1")
-    roles = GAMES[args.game][0].roles
+    cls = GAMES[args.game][0]
+    symmetric, roles = cls.symmetric, cls.roles
     how = ("seats alternate" if symmetric
            else f"rows play the {roles[0]}, columns the {roles[1]}")
     print(f"cross-play in {args.game}, {args.games} games per pair ({how}); "

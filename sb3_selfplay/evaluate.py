@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .envs import GAMES, TwoPlayerGame
+from .envs import TwoPlayerGame, make_game
 from .opponents import make_opponent
 
 __all__ = [
@@ -69,10 +69,7 @@ class MatchResult:
 def _make_game(game: str | TwoPlayerGame, game_kwargs: Mapping[str, Any] | None) -> TwoPlayerGame:
     if isinstance(game, TwoPlayerGame):
         return game
-    if game not in GAMES:
-        raise ValueError(f"unknown game {game!r}; expected one of {sorted(GAMES)}")
-    cls, fixed = GAMES[game]
-    return cls(**fixed, **dict(game_kwargs or {}))
+    return make_game(game, parallel=False, **dict(game_kwargs or {}))
 
 
 def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games: int = 100,
@@ -93,7 +90,7 @@ def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games:
     :param progress: show a progress bar.
     """
     env = _make_game(game, game_kwargs)
-    if seat_a == "alternate" and env.roles != ("agent0", "agent1"):
+    if seat_a == "alternate" and not env.symmetric:
         raise ValueError(f"{env.name} is asymmetric: pass seat_a=0 ({env.roles[0]}) or "
                          f"seat_a=1 ({env.roles[1]})")
     if seat_a not in ("alternate", 0, 1):
@@ -173,7 +170,7 @@ def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: i
     if k < 2:
         raise ValueError("cross_play needs at least two players")
     env = _make_game(game, game_kwargs)
-    symmetric = env.roles == ("agent0", "agent1")
+    symmetric = env.symmetric
     wins, draws, games = (np.zeros((k, k)) for _ in range(3))
     pairs = [(i, j) for i in range(k) for j in range(k)
              if (i < j if symmetric else i != j)]

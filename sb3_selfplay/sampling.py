@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from sb3_selfplay.envs import unit_interval
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
 from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
 
@@ -32,15 +33,7 @@ def validate_delta(delta: float) -> float:
     :return: ``delta`` as a float
     :raises ValueError: unless ``0 <= delta <= 1``
     """
-    try:
-        value = float(delta)
-    except (TypeError, ValueError):
-        raise ValueError(f"delta must be a number in [0, 1], got {delta!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(
-            f"delta must be in [0, 1] (1 = latest snapshot only, 0 = whole history), got {delta!r}"
-        )
-    return value
+    return unit_interval(delta, "delta", hint="1 = latest snapshot only, 0 = whole history")
 
 
 class OpponentSampler:

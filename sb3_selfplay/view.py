@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from .envs import GAMES, TwoPlayerGame
+from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .opponents import Opponent, RandomOpponent, make_opponent
 from .registration import ENV_IDS, ViewSpec
 from .sampling import OpponentSampler
@@ -31,7 +31,8 @@ class SelfPlayEnv(gymnasium.Env):
     dense terms, ``reward_dense``, ``reward_sparse``, ``alpha``, ``opponent`` (snapshot id or
     name), ``seat`` and, on the last step, ``outcome`` from the learner's side.
 
-    :param game: game name (see :data:`sb3_selfplay.envs.GAMES`).
+    :param game: game name (see :data:`sb3_selfplay.envs.GAMES`), built by
+        :func:`~sb3_selfplay.envs.make_game`.
     :param opponent: ``"random"``, ``"zero"``, a snapshot directory (sampled every reset), a
         snapshot file, an object with ``act``/``reset`` or SB3's ``predict``.
     :param delta: opponent sampling threshold in [0, 1]: versions are drawn uniformly from
@@ -58,11 +59,8 @@ class SelfPlayEnv(gymnasium.Env):
                  initial_opponent: str = "random", pool: list[str] | None = None,
                  opponent_deterministic: bool = False, cache_size: int = 16,
                  **game_kwargs: Any) -> None:
-        if game not in GAMES:
-            raise ValueError(f"unknown game {game!r}; expected one of {sorted(GAMES)}")
-        cls, fixed = GAMES[game]
-        self.game: TwoPlayerGame = cls(**fixed, randomization=randomization,
-                                       render_mode=render_mode, **game_kwargs)
+        self.game: TwoPlayerGame = make_game(game, parallel=False, randomization=randomization,
+                                             render_mode=render_mode, **game_kwargs)
         self.render_mode = render_mode
         self._seat_choice = self._resolve_seat(seat, role)
         self.seat = 0 if self._seat_choice == "random" else int(self._seat_choice)
@@ -86,10 +84,7 @@ class SelfPlayEnv(gymnasium.Env):
     # ----------------------------------------------------------- setters for callbacks
     def set_alpha(self, alpha: float) -> None:
         """Set the exploration-reward weight (takes effect at the next step)."""
-        alpha = float(alpha)
-        if not 0.0 <= alpha <= 1.0:
-            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-        self.alpha = alpha
+        self.alpha = unit_interval(alpha, "alpha")
 
     def set_randomization(self, level: float) -> None:
         """Set the world randomization level (takes effect at the next reset)."""
@@ -104,9 +99,7 @@ class SelfPlayEnv(gymnasium.Env):
         :param pool: new pool restriction (snapshot directories only).
         """
         if delta is not None:
-            if not 0.0 <= float(delta) <= 1.0:
-                raise ValueError(f"delta must be in [0, 1], got {delta}")
-            self.delta = float(delta)
+            self.delta = unit_interval(delta, "delta")
         if pool is not None:
             self.pool = list(pool)
         opp_seat = 1 - self.seat
@@ -159,7 +152,7 @@ class SelfPlayEnv(gymnasium.Env):
         info["alpha"] = self.alpha
         info["opponent"] = self.opponent.name
         info["seat"] = self.seat
-        reward = self.alpha * info["reward_dense"] + (1.0 - self.alpha) * info["reward_sparse"]
+        reward = mix_rewards(self.alpha, info["reward_dense"], info["reward_sparse"])
         self._opponent_obs = observations[1 - self.seat]
         return observations[self.seat].copy(), float(reward), terminated, truncated, info
 
@@ -177,7 +170,7 @@ class SelfPlayEnv(gymnasium.Env):
                 raise ValueError(f"unknown role {role!r} for {self.game.name}; "
                                  f"expected one of {list(roles)}")
             return roles.index(role)
-        if roles != ("agent0", "agent1"):
+        if not self.game.symmetric:
             raise ValueError(f"{self.game.name} is asymmetric: choose the learner with "
                              f"role= one of {list(roles)}")
         if seat == "random" or (isinstance(seat, (int, np.integer)) and int(seat) in (0, 1)

@@ -1,0 +1,24 @@
+"""Argument checks shared by the games and the SB3 layer (which reuses them from here)."""
+
+from __future__ import annotations
+
+__all__ = ["unit_interval"]
+
+
+def unit_interval(value: float, what: str, hint: str = "") -> float:
+    """Check that ``value`` is a number in [0, 1].
+
+    :param value: the value to check.
+    :param what: its name, for the error message (``"alpha"``, ``"delta"``...).
+    :param hint: what the ends of the interval mean, added to the error message.
+    :return: ``value`` as a float.
+    :raises ValueError: unless ``0 <= value <= 1`` (a NaN fails too).
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number in [0, 1], got {value!r}") from None
+    if not 0.0 <= number <= 1.0:
+        meaning = f" ({hint})" if hint else ""
+        raise ValueError(f"{what} must be in [0, 1]{meaning}, got {value!r}")
+    return number
