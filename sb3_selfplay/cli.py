@@ -31,7 +31,7 @@ from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
 from .registration import ENV_IDS
-from .store import Snapshot, SnapshotError, load_snapshot, snapshot_id
+from .store import SUFFIX, Snapshot, SnapshotError, load_snapshot, snapshot_id
 
 __all__ = ["CLIError", "build_parser", "main"]
 
@@ -159,13 +159,24 @@ def _load_player(spec: str, game: str, seat: int | None) -> Any:
         return load_reference_agent(path, game, seat)
     path = Path(spec)
     if path.is_dir():
-        raise CLIError(f"player {spec!r} is a directory; pass one snapshot file, "
-                       f"e.g. {path / 'main' / 'v00000001.safetensors'}")
+        newest = _newest_snapshot_file(path)
+        hint = (f"e.g. the newest one there, {newest}" if newest is not None
+                else f"it holds no snapshot files (*{SUFFIX}), nor do its subfolders")
+        raise CLIError(f"player {spec!r} is a directory; pass one snapshot file: {hint}")
     if not path.is_file():
         raise CLIError(f"player {spec!r}: no such snapshot file (a player is one of "
                        f"{', '.join(OPPONENT_KINDS)}, a snapshot file, or {REF_PREFIX}PATH "
                        "for a reference agent)")
     return load_snapshot(path)
+
+
+def _newest_snapshot_file(directory: Path) -> Path | None:
+    """The most recently written snapshot file in ``directory`` (a store member's folder) or
+    in its subfolders (a store root), or ``None`` if there is none."""
+    files = [*directory.glob(f"*{SUFFIX}"), *directory.glob(f"*/*{SUFFIX}")]
+    if not files:
+        return None
+    return max(files, key=lambda file: (file.stat().st_mtime_ns, file.name))
 
 
 def _label(spec: str, player: Any) -> str:
@@ -362,6 +373,8 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
     """``crossplay``: every pair of players plays N games; print win rates and Elo ratings."""
     if len(args.players) < 2:
         raise CLIError(f"crossplay needs at least two players, got {len(args.players)}")
+    if args.plot and importlib.util.find_spec("matplotlib") is None:
+        raise CLIError("--plot needs matplotlib, an extra: pip install 'sb3-selfplay[plot]'")
     if args.plot and Path(args.plot).parent != Path("") and not Path(args.plot).parent.is_dir():
         raise CLIError(f"--plot: directory {str(Path(args.plot).parent)!r} does not exist")
     loaded = [_load_player(spec, args.game, None) for spec in args.players]

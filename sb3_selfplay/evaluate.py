@@ -7,7 +7,8 @@ A *player* is anything :func:`~sb3_selfplay.opponents.make_opponent` accepts: ``
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import warnings
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +21,7 @@ __all__ = [
     "CrossPlayResult",
     "MatchResult",
     "cross_play",
+    "cross_play_figure",
     "fit_elo",
     "play_match",
     "plot_cross_play",
@@ -72,6 +74,17 @@ def _make_game(game: str | TwoPlayerGame, game_kwargs: Mapping[str, Any] | None)
     return make_game(game, parallel=False, **dict(game_kwargs or {}))
 
 
+def _progress_bar(iterable: Iterable[Any], desc: str, total: int | None = None) -> Iterable[Any]:
+    """``iterable`` behind a rich progress bar, the kind SB3's ``progress_bar=True`` draws
+    (``tqdm.rich``), so training and evaluation look the same."""
+    from tqdm import TqdmExperimentalWarning
+    from tqdm.rich import tqdm
+
+    with warnings.catch_warnings():  # tqdm.rich warns that it is "experimental", as in SB3
+        warnings.filterwarnings("ignore", category=TqdmExperimentalWarning)
+        return tqdm(iterable, desc=desc, total=total)
+
+
 def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games: int = 100,
                seat_a: int | str = "alternate", seed: int = 0, deterministic: bool = True,
                game_kwargs: Mapping[str, Any] | None = None,
@@ -106,11 +119,9 @@ def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games:
                           deterministic=deterministic, seed=seed + 1)
         players[s] = (a, b)
     result = MatchResult()
-    games = range(n_games)
+    games: Iterable[int] = range(n_games)
     if progress:
-        from tqdm.auto import tqdm
-
-        games = tqdm(games, desc=f"{env.name} games", leave=False)
+        games = _progress_bar(games, desc=f"{env.name} games", total=n_games)
     for i in games:
         s = seats_of_a[i]
         a, b = players[s]
@@ -174,11 +185,9 @@ def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: i
     wins, draws, games = (np.zeros((k, k)) for _ in range(3))
     pairs = [(i, j) for i in range(k) for j in range(k)
              if (i < j if symmetric else i != j)]
-    iterator: Any = pairs
+    iterator: Iterable[tuple[int, int]] = pairs
     if progress:
-        from tqdm.auto import tqdm
-
-        iterator = tqdm(pairs, desc="cross-play")
+        iterator = _progress_bar(pairs, desc="cross-play", total=len(pairs))
     for i, j in iterator:
         result = play_match(env, players[names[i]], players[names[j]], n_games=n_games,
                             seat_a="alternate" if symmetric else 0, seed=seed,
@@ -230,26 +239,53 @@ def fit_elo(names: list[str], wins: np.ndarray, draws: np.ndarray, games: np.nda
     return {name: float(1000 + r) for name, r in zip(names, ratings, strict=True)}
 
 
-def plot_cross_play(result: CrossPlayResult, path: str, title: str = "cross-play") -> str:
-    """Save the win-rate matrix as a PNG heatmap and return its path."""
-    import matplotlib
-
+def _import_pyplot() -> Any:
+    """matplotlib's pyplot on the non-interactive Agg backend, or an error naming the extra."""
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise ImportError("plotting needs matplotlib, which sb3-selfplay lists as an extra: "
+                          "pip install 'sb3-selfplay[plot]'") from exc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def cross_play_figure(result: CrossPlayResult, title: str = "cross-play") -> Any:
+    """The win-rate matrix as a heatmap (a matplotlib ``Figure``; needs the ``plot`` extra).
+
+    The layout is constrained, so every label (long player names included) lies inside the
+    figure.
+
+    :param result: the cross-play matrix.
+    :param title: the figure title.
+    """
+    plt = _import_pyplot()
+    names = result.names
+    k = len(names)
     rates = result.win_rates
-    fig, ax = plt.subplots(figsize=(1.0 + 0.8 * len(result.names), 0.8 + 0.7 * len(result.names)))
+    fig, ax = plt.subplots(figsize=(max(4.5, 1.8 + 0.8 * k), max(3.6, 1.4 + 0.7 * k)),
+                           layout="constrained")
     image = ax.imshow(rates, vmin=0, vmax=1, cmap="viridis")
-    ax.set_xticks(range(len(result.names)), result.names, rotation=45, ha="right")
-    ax.set_yticks(range(len(result.names)), result.names)
+    ax.set_xticks(range(k), names, rotation=45, ha="right")
+    ax.set_yticks(range(k), names)
     for (i, j), value in np.ndenumerate(rates):
         if not np.isnan(value):
             ax.text(j, i, f"{value:.2f}", ha="center", va="center", color="w", fontsize=8)
-    ax.set_xlabel("opponent")
-    ax.set_ylabel("player (win rate of row vs column)")
+    ax.set_xlabel("opponent (column)")
+    ax.set_ylabel("player (row)")
     ax.set_title(title)
-    fig.colorbar(image, ax=ax)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig.colorbar(image, ax=ax, label="win rate of row vs column")
+    return fig
+
+
+def plot_cross_play(result: CrossPlayResult, path: str, title: str = "cross-play") -> str:
+    """Save the win-rate matrix as a PNG heatmap (see :func:`cross_play_figure`) and return its
+    path. Needs matplotlib (the ``plot`` extra)."""
+    fig = cross_play_figure(result, title=title)
+    try:
+        fig.savefig(path, dpi=100)
+    finally:
+        _import_pyplot().close(fig)
     return path

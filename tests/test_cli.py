@@ -155,7 +155,21 @@ def test_corrupt_snapshot_file(tmp_path, capsys):
 
 def test_snapshot_directory_is_not_a_player(tmp_path, capsys):
     assert main(["evaluate", "sumo-ants", str(tmp_path), "random", *SHORT]) == 2
-    assert "is a directory; pass one snapshot file" in _error(capsys)
+    err = _error(capsys)
+    assert "is a directory; pass one snapshot file" in err and "holds no snapshot files" in err
+
+
+def test_snapshot_directory_hint_names_a_file_that_exists(tmp_path, capsys):
+    member = tmp_path / "main"
+    member.mkdir()
+    for version in (1, 2):
+        (member / f"v0000000{version}.safetensors").write_bytes(b"")
+        os.utime(member / f"v0000000{version}.safetensors", ns=(version * 10**9,) * 2)
+    newest = member / "v00000002.safetensors"
+    for directory in (tmp_path, member):  # a store root and one member's folder
+        assert main(["evaluate", "sumo-ants", str(directory), "random", *SHORT]) == 2
+        err = _error(capsys)
+        assert f"the newest one there, {newest}" in err and "main/main" not in err
 
 
 def test_unknown_player_name(capsys):
@@ -267,3 +281,13 @@ def test_train_rejects_bad_options(tmp_path, capsys):
     assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--snapshot-dir",
                  str(not_a_dir)]) == 2
     assert "is not a directory" in _error(capsys)
+
+
+def test_crossplay_plot_without_matplotlib_names_the_extra(tmp_path, capsys, monkeypatch):
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "matplotlib" else real_find_spec(name, *a))
+    assert main(["crossplay", "sumo-ants", "random", "zero", "--plot",
+                 str(tmp_path / "cp.png"), *SHORT]) == 2
+    assert "pip install 'sb3-selfplay[plot]'" in _error(capsys)
+    assert not (tmp_path / "cp.png").exists()

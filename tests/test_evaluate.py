@@ -297,3 +297,71 @@ def test_plot_cross_play_writes_a_png(tmp_path):
     data = path.read_bytes()
     assert data[:8] == PNG_MAGIC
     assert len(data) > 1000
+
+
+def _matrix(names: list[str]) -> CrossPlayResult:
+    k = len(names)
+    games = np.where(np.eye(k, dtype=bool), 0.0, 4.0)
+    wins = np.triu(np.full((k, k), 3.0), 1) + np.tril(np.ones((k, k)), -1)
+    return CrossPlayResult(names, wins, np.zeros((k, k)), games)
+
+
+def _outside(fig, text) -> bool:
+    """Whether any part of a drawn text lies outside the figure (would be cut off on save)."""
+    extent = text.get_window_extent(fig.canvas.get_renderer())
+    box = fig.bbox
+    return (extent.x0 < box.x0 - 0.5 or extent.y0 < box.y0 - 0.5 or extent.x1 > box.x1 + 0.5
+            or extent.y1 > box.y1 + 0.5)
+
+
+@pytest.mark.parametrize("names", [["a", "b"], ["random", "zero", "main/v00000010"],
+                                   [f"main/v{i:08d}" for i in range(8)]])
+def test_cross_play_figure_keeps_every_label_inside(names, tmp_path):
+    from sb3_selfplay.evaluate import cross_play_figure
+
+    fig = cross_play_figure(_matrix(names), title="cross-play: sumo-ants")
+    fig.canvas.draw()
+    ax, colorbar = fig.axes
+    texts = [ax.title, ax.xaxis.label, ax.yaxis.label, colorbar.yaxis.label,
+             *ax.get_xticklabels(), *ax.get_yticklabels()]
+    assert ax.yaxis.label.get_text() and colorbar.yaxis.label.get_text()
+    assert [t.get_text() for t in texts if _outside(fig, t)] == []
+    # what is saved is that canvas: the PNG has the figure's own size
+    path = tmp_path / "cross.png"
+    assert plot_cross_play(_matrix(names), str(path)) == str(path)
+    import matplotlib.image
+
+    height, width = matplotlib.image.imread(path).shape[:2]
+    assert (width, height) == tuple(int(round(v * 100)) for v in fig.get_size_inches())
+
+
+def test_plot_cross_play_names_the_extra_without_matplotlib(monkeypatch, tmp_path):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
+    with pytest.raises(ImportError, match=r"pip install 'sb3-selfplay\[plot\]'"):
+        plot_cross_play(_matrix(["a", "b"]), str(tmp_path / "cross.png"))
+
+
+def test_progress_bars_are_rich_like_sb3s(monkeypatch):
+    import warnings
+
+    import sb3_selfplay.evaluate as evaluate
+    from tqdm.rich import tqdm_rich
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no TqdmExperimentalWarning leaks to the user
+        bar = evaluate._progress_bar(range(3), desc="games", total=3)
+        assert isinstance(bar, tqdm_rich) and list(bar) == [0, 1, 2]
+        bar.close()
+    bars: list[str] = []
+
+    def recording(iterable, desc, total=None):
+        bars.append(desc)
+        return iterable
+
+    monkeypatch.setattr(evaluate, "_progress_bar", recording)
+    players = {"a": "zero", "b": "zero"}
+    cross_play(SumoGame(body="ant", max_steps=2), players, n_games=1, progress=True)
+    play_match(SumoGame(body="ant", max_steps=2), "zero", "zero", n_games=1, progress=True)
+    assert bars == ["cross-play", "sumo-ants games"]
