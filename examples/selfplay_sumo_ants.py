@@ -14,7 +14,11 @@ import argparse
 import shutil
 from pathlib import Path
 
-import matplotlib
+try:
+    import matplotlib
+except ImportError:
+    raise SystemExit("this example plots with matplotlib, an extra of sb3-selfplay: "
+                     "pip install 'sb3-selfplay[examples]'") from None
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import ast
+import configparser
+import importlib.metadata
 import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+REPO = Path(__file__).resolve().parents[1]
 HEAVY = ("torch", "stable_baselines3", "sb3_contrib")
 
 
@@ -64,3 +70,49 @@ def test_view_keeps_exporting_the_id_table():
 
     assert view.ENV_IDS is registration.ENV_IDS
     assert len(view.ENV_IDS) == 8
+
+
+# --------------------------------------------------------------------------- setup.cfg
+def _requirements(text: str) -> set[str]:
+    """Distribution names (normalized) of a setup.cfg requirement list."""
+    names = set()
+    for line in text.strip().splitlines():
+        name = re.split(r"[<>=!~;\[ ]", line.strip(), maxsplit=1)[0]
+        names.add(re.sub(r"[-_.]+", "-", name).lower())
+    return names
+
+
+def _imported_modules(root: Path) -> set[str]:
+    """Top-level modules imported (absolutely) by the .py files under ``root``."""
+    modules = set()
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                modules |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                modules.add(node.module.split(".")[0])
+    return modules - set(sys.stdlib_module_names) - {"sb3_selfplay"}
+
+
+def test_install_requires_is_what_the_library_imports():
+    config = configparser.ConfigParser()
+    config.read(REPO / "setup.cfg")
+    required = _requirements(config["options"]["install_requires"])
+    extras = {name: _requirements(value)
+              for name, value in config["options.extras_require"].items()}
+    distributions = importlib.metadata.packages_distributions()
+    #: imports the library makes only inside the functions that need them, behind an extra
+    optional = {"matplotlib": "plot", "optuna": "tune"}
+    imported = set()
+    for module in _imported_modules(REPO / "sb3_selfplay") | _imported_modules(REPO / "envs"):
+        # a module may be shipped by several distributions (mujoco: mujoco, mujoco-studio)
+        dists = {re.sub(r"[-_.]+", "-", dist).lower() for dist in distributions[module]}
+        imported |= dists
+        if module in optional:
+            assert dists & extras[optional[module]] and not dists & required, module
+        else:
+            assert dists & required, f"{module} is imported but not in install_requires"
+    # SB3's progress_bar=True needs tqdm and rich; nothing else is required without a use
+    assert required - imported <= {"rich"}
+    assert extras["test"] >= {"pytest", "matplotlib", "rl-zoo3"}  # what tests/ imports
+    assert extras["all"] >= set().union(*(v for k, v in extras.items() if k not in ("test",)))
