@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from functools import cached_property
 
 import gymnasium
 import mujoco
@@ -36,11 +35,15 @@ class BodyModel:
     :param action_bound: actions live in ``[-action_bound, action_bound]``.
     :param capsule_density: density used for the MuJoCo-1.31 capsule mass fix.
     :param start_z: height of the torso at the start of Run to Goal style games.
-    :param alive_z: torso height at or above which the alive bonus is positive.
-    :param alive_bonus: magnitude of ``C_alive`` (``+alive_bonus`` standing, ``-alive_bonus`` not).
-    :param ctrl_cost_weight: weight of ``||a||^2`` in the control cost.
-    :param contact_cost_weight: weight of ``||F||^2`` (clipped ``cfrc_ext``) in the impact cost.
-    :param contact_cost_max: cap of the impact cost.
+    :param healthy_z: torso height at or above which the body stands: ``C_alive`` (gymnasium's
+        ``reward_survive``) is positive, and the games' "standing" rules hold.
+    :param healthy_reward: the paper's magnitude of ``C_alive`` (``+healthy_reward`` standing,
+        ``-healthy_reward`` not); the games' default for their ``healthy_reward`` kwarg.
+    :param ctrl_cost_weight: the paper's weight of ``||a||^2`` in the control cost (default of
+        the games' kwarg).
+    :param contact_cost_weight: the paper's weight of ``||F||^2`` (clipped ``cfrc_ext``) in the
+        impact cost (default of the games' kwarg).
+    :param contact_cost_max: the paper's cap of the impact cost (default of the games' kwarg).
     :param sumo_fallen_z: Sumo: torso height (world frame, ring top at 0.5) at or below which the
         body has fallen.
     :param rich_observation: whether the observation includes ``cinert``, ``cvel`` and
@@ -52,8 +55,8 @@ class BodyModel:
     action_bound: float
     capsule_density: float
     start_z: float
-    alive_z: float
-    alive_bonus: float
+    healthy_z: float
+    healthy_reward: float
     ctrl_cost_weight: float
     contact_cost_weight: float
     contact_cost_max: float
@@ -89,8 +92,8 @@ ANT = BodyModel(
     action_bound=1.0,
     capsule_density=5.0,
     start_z=0.75,
-    alive_z=0.28,
-    alive_bonus=1.0,
+    healthy_z=0.28,
+    healthy_reward=1.0,
     ctrl_cost_weight=0.5,
     contact_cost_weight=5e-4,
     contact_cost_max=float("inf"),
@@ -104,8 +107,8 @@ HUMANOID = BodyModel(
     action_bound=0.4,
     capsule_density=1000.0,
     start_z=1.4,
-    alive_z=1.0,
-    alive_bonus=5.0,
+    healthy_z=1.0,
+    healthy_reward=5.0,
     ctrl_cost_weight=0.1,
     contact_cost_weight=5e-7,
     contact_cost_max=10.0,
@@ -135,7 +138,6 @@ class AgentIndex:
         if self.body_ids[0] != self.root_body or np.any(np.diff(self.body_ids) != 1):
             raise RuntimeError(f"bodies of {prefix!r} are not one contiguous subtree")
         joints = np.flatnonzero(np.isin(model.jnt_bodyid, self.body_ids))
-        self.root_joint = model.joint(prefix + "root").id
         qpos_adr = [np.arange(model.jnt_qposadr[j], model.jnt_qposadr[j] + _nq(model, j))
                     for j in joints]
         dof_adr = [np.arange(model.jnt_dofadr[j], model.jnt_dofadr[j] + _nv(model, j))
@@ -196,26 +198,17 @@ class AgentIndex:
         blocks.append(self.clipped_cfrc_ext(data))
         return blocks
 
-    # --- dense reward terms ----------------------------------------------------------------
-    def control_cost(self, action: np.ndarray) -> float:
-        action = np.asarray(action).ravel()
-        return self.body.ctrl_cost_weight * float(np.dot(action, action))
+    def own_structure(self, drop_xy: bool = False) -> dict[str, int]:
+        """Names and sizes of :meth:`own_blocks`, in order (gymnasium's block names).
 
-    def contact_cost(self, data: mujoco.MjData) -> float:
-        force = self.clipped_cfrc_ext(data)
-        return min(self.body.contact_cost_weight * float(np.dot(force, force)),
-                   self.body.contact_cost_max)
-
-    def alive_bonus(self, data: mujoco.MjData) -> float:
-        standing = self.torso_z(data) >= self.body.alive_z
-        return self.body.alive_bonus if standing else -self.body.alive_bonus
-
-    @cached_property
-    def observation_size_own(self) -> int:
-        rich = 10 * len(self.body_ids) + 6 * len(self.body_ids) + self.nv
-        return self.nq + self.nv + (rich if self.body.rich_observation else 0) + 6 * len(
-            self.body_ids
-        )
+        :param drop_xy: the ``qpos`` block leaves out the root's x, y.
+        """
+        n_bodies = len(self.body_ids)
+        structure = {"qpos": self.nq - (2 if drop_xy else 0), "qvel": self.nv}
+        if self.body.rich_observation:
+            structure.update(cinert=10 * n_bodies, cvel=6 * n_bodies, qfrc_actuator=self.nv)
+        structure["cfrc_ext"] = 6 * n_bodies
+        return structure
 
 
 def _nq(model: mujoco.MjModel, joint: int) -> int:

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from ._checks import unit_interval
+from ._checks import non_negative, unit_interval
 from .bodies import AgentIndex
 from .scene import Scene
 
@@ -71,9 +71,26 @@ class TwoPlayerGame:
     :param render_mode: ``None`` or ``"rgb_array"``.
     :param width: rendered image width.
     :param height: rendered image height.
+    :param forward_reward_weight: weight of ``reward_forward`` (the velocity of the centre of
+        mass towards the goal, where a game pays it); paper: 1.
+    :param ctrl_cost_weight: weight of ``||a||^2`` in ``reward_ctrl``; default the paper's,
+        0.5 ant, 0.1 humanoid.
+    :param contact_cost_weight: weight of ``||F||^2`` (``cfrc_ext`` of the agent's bodies clipped
+        to [-1, 1]) in ``reward_contact``; default the paper's, 5e-4 ant, 5e-7 humanoid.
+    :param contact_cost_max: cap of the contact cost; default the paper's, none (``inf``) ant,
+        10 humanoid.
+    :param healthy_reward: ``reward_survive`` (the paper's ``C_alive``) is ``+healthy_reward``
+        while the torso stands (``z >= 0.28`` ant, ``1.0`` humanoid) and ``-healthy_reward``
+        otherwise; default the paper's, 1 ant, 5 humanoid.
+
+    The dense terms each step are in every seat's ``info`` under gymnasium's names
+    (``reward_forward``, ``reward_ctrl``, ``reward_contact``, ``reward_survive``, then the game's
+    own terms), with their sum as ``reward_dense``. ``metadata["render_fps"]`` is ``1 / dt``
+    (real time), as in gymnasium's MuJoCo envs; ``observation_structures[seat]`` names the
+    blocks of that seat's observation, in order, with their sizes.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}  # per instance: 1 / dt
     #: names of the two seats' roles; symmetric games use :data:`SYMMETRIC_ROLES`
     roles: tuple[str, str] = SYMMETRIC_ROLES
     #: whether the seats are interchangeable (derived from ``roles``; readable on the class)
@@ -84,7 +101,10 @@ class TwoPlayerGame:
 
     def __init__(self, *, max_steps: int = 500, frame_skip: int = 5, randomization: float = 1.0,
                  reset_noise_scale: float = 0.1, render_mode: str | None = None,
-                 width: int = 640, height: int = 480) -> None:
+                 width: int = 640, height: int = 480, forward_reward_weight: float = 1.0,
+                 ctrl_cost_weight: float | None = None, contact_cost_weight: float | None = None,
+                 contact_cost_max: float | None = None,
+                 healthy_reward: float | None = None) -> None:
         if int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
         if int(frame_skip) < 1:
@@ -104,6 +124,20 @@ class TwoPlayerGame:
         self.data: mujoco.MjData = self.scene.data
         self.agents: tuple[AgentIndex, AgentIndex] = self.scene.agents
         self.dt = self.model.opt.timestep * self.frame_skip
+        self.metadata = {**type(self).metadata, "render_fps": int(np.round(1.0 / self.dt))}
+        body = self.agents[0].body  # both seats have the same kind of body in every game
+        self.forward_reward_weight = non_negative(forward_reward_weight, "forward_reward_weight")
+        self.ctrl_cost_weight = non_negative(
+            body.ctrl_cost_weight if ctrl_cost_weight is None else ctrl_cost_weight,
+            "ctrl_cost_weight")
+        self.contact_cost_weight = non_negative(
+            body.contact_cost_weight if contact_cost_weight is None else contact_cost_weight,
+            "contact_cost_weight")
+        self.contact_cost_max = non_negative(
+            body.contact_cost_max if contact_cost_max is None else contact_cost_max,
+            "contact_cost_max", allow_inf=True)
+        self.healthy_reward = non_negative(
+            body.healthy_reward if healthy_reward is None else healthy_reward, "healthy_reward")
         self.np_random = np.random.default_rng()
         self.steps = 0
         self._renderer: mujoco.Renderer | None = None
@@ -124,6 +158,13 @@ class TwoPlayerGame:
         self.observation_spaces = tuple(
             spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64) for size in sizes
         )
+        #: per seat: observation block name -> size, in the observation's order (SPEC §2)
+        self.observation_structures: tuple[dict[str, int], dict[str, int]] = tuple(
+            self._observation_structure(seat) for seat in SEATS)  # type: ignore[assignment]
+        for seat, structure in zip(SEATS, self.observation_structures, strict=True):
+            if sum(structure.values()) != sizes[seat]:
+                raise RuntimeError(f"{self.name}: observation_structure of seat {seat} sums to "
+                                   f"{sum(structure.values())}, the observation has {sizes[seat]}")
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -138,6 +179,10 @@ class TwoPlayerGame:
         raise NotImplementedError
 
     def _observe(self, seat: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _observation_structure(self, seat: int) -> dict[str, int]:
+        """Names and sizes of the blocks :meth:`_observe` concatenates, in order."""
         raise NotImplementedError
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
@@ -297,18 +342,29 @@ class TwoPlayerGame:
 
     def body_terms(self, seat: int, action: np.ndarray,
                    direction: float | None = None) -> dict[str, float]:
-        """The body's own exploration terms: ``c = -ctrl - contact``, ``C_alive`` and, when a
-        ``direction`` (+1 or -1 along x) is given, the forward velocity of the centre of mass."""
+        """The body's own exploration terms (paper appendix): ``c = -ctrl - contact`` as
+        ``reward_ctrl`` and ``reward_contact``, ``C_alive`` as ``reward_survive`` and, when a
+        ``direction`` (+1 or -1 along x) is given, ``reward_forward``: the velocity of the
+        centre of mass along it."""
         agent = self.agents[seat]
+        action = np.asarray(action).ravel()
+        force = agent.clipped_cfrc_ext(self.data)
         terms = {
-            "reward_ctrl": -agent.control_cost(action),
-            "reward_contact": -agent.contact_cost(self.data),
-            "reward_alive": agent.alive_bonus(self.data),
+            "reward_ctrl": -(self.ctrl_cost_weight * float(np.dot(action, action))),
+            "reward_contact": -min(self.contact_cost_weight * float(np.dot(force, force)),
+                                   self.contact_cost_max),
+            "reward_survive": self.survive_reward(agent.torso_z(self.data)),
         }
         if direction is not None:
             dx = agent.com(self.data)[0] - self._com_before[seat][0]
-            terms = {"reward_forward": float(direction * dx / self.dt), **terms}
+            velocity = float(direction * dx / self.dt)
+            terms = {"reward_forward": self.forward_reward_weight * velocity, **terms}
         return terms
+
+    def survive_reward(self, height: float) -> float:
+        """``C_alive`` of a torso at ``height``: ``+healthy_reward`` standing, else negative."""
+        standing = height >= self.agents[0].body.healthy_z
+        return self.healthy_reward if standing else -self.healthy_reward
 
     def touching(self, a: int, b: int) -> bool:
         """Whether any geom owned by ``a`` touches one owned by ``b`` (0, 1 seats; 2 ball).

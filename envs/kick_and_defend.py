@@ -27,7 +27,19 @@ class KickAndDefendGame(TwoPlayerGame):
 
     Observation (both roles, 384): own qpos without x, y; qvel, cinert, cvel, qfrc_actuator,
     clipped cfrc_ext; opponent xy relative to own and opponent qpos without x, y; ball xy
-    relative to own and ball z; goal x minus ball x, and post y minus ball y for each post.
+    relative to own and ball z; goal x minus ball x, and post y minus ball y for each post
+    (``observation_structures`` names them).
+
+    Episode End:
+        Termination: the ball crosses the goal line (inside the posts: a goal; wide: the
+        keeper holds), the keeper leaves its area, or the ball is sent back towards the kicker
+        faster than ``stop_speed``. The time limit (``max_steps``, 500) also terminates: the
+        keeper holds. A non-finite state terminates as a draw with ``info["unstable"]``.
+
+    The time limit is a rule of the game, not a cut-off of the simulation: it ends the game
+    with an outcome and pays the sparse rewards, so it is a terminal state of the game and is
+    reported as ``terminated=True``; ``truncated`` is always ``False`` (bootstrapping past the
+    end would value a game that is over).
 
     :param goal_x: x of the goal line.
     :param half_width: half the goal width.
@@ -94,6 +106,12 @@ class KickAndDefendGame(TwoPlayerGame):
             [self.goal_x - ball[0], self.half_width - ball[1], -self.half_width - ball[1]],
         ])
 
+    def _observation_structure(self, seat: int) -> dict[str, int]:
+        me, other = self.agents[seat], self.agents[1 - seat]
+        return {**me.own_structure(drop_xy=True), "opponent_relative_xy": 2,
+                "opponent_qpos": other.nq - 2, "ball_relative_xy": 2, "ball_z": 1,
+                "goal_minus_ball_x": 1, "posts_minus_ball_y": 2}
+
     def keeper_in_area(self) -> bool:
         return bool(self.goal_x - self.agents[self.KEEPER].torso_xy(self.data)[0]
                     <= self.keeper_area)
@@ -108,7 +126,7 @@ class KickAndDefendGame(TwoPlayerGame):
         else:
             terms = self.body_terms(seat, action)
             if not self.keeper_in_area():
-                terms["reward_alive"] = min(terms["reward_alive"], 0.0)
+                terms["reward_survive"] = min(terms["reward_survive"], 0.0)
             terms["reward_ball_goal"] = ball_to_goal
         return terms
 
@@ -116,7 +134,7 @@ class KickAndDefendGame(TwoPlayerGame):
         keeper = WIN_REWARD
         if self.keeper_touched_ball:
             keeper += WIN_REWARD / 2
-        if self.agents[self.KEEPER].torso_z(self.data) >= HUMANOID.alive_z:
+        if self.agents[self.KEEPER].torso_z(self.data) >= HUMANOID.healthy_z:
             keeper += WIN_REWARD / 2
         return GameResult(("loss", "win"), (-WIN_REWARD, keeper), reason)
 

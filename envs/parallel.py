@@ -31,7 +31,8 @@ class ParallelGame(ParallelEnv):
         self.possible_agents = list(game.roles)
         self.agents: list[str] = []
         self.render_mode = game.render_mode
-        self.metadata = {**self.metadata, "name": game.name}
+        self.metadata = {**self.metadata, "name": game.name,
+                         "render_fps": game.metadata["render_fps"]}
 
     def set_alpha(self, alpha: float) -> None:
         """Set the weight of the dense exploration reward, in [0, 1]."""

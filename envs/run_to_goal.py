@@ -44,6 +44,9 @@ class _FieldGame(TwoPlayerGame):
         me, other = self.agents[seat], self.agents[1 - seat]
         return np.concatenate(me.own_blocks(self.data) + [other.qpos(self.data)])
 
+    def _observation_structure(self, seat: int) -> dict[str, int]:
+        return {**self.agents[seat].own_structure(), "opponent_qpos": self.agents[1 - seat].nq}
+
     def reached_goal(self, seat: int) -> bool:
         x = self.agents[seat].com(self.data)[0]
         return bool(x >= self.goals[seat] if self.directions[seat] > 0 else x <= self.goals[seat])
@@ -57,6 +60,19 @@ class RunToGoalGame(_FieldGame):
     seat 1), judged on its centre of mass. First there: +1000, the other -1000; both in the
     same step: draw, 0 each; nobody by the time limit: both -1000, draw.
     Dense reward: ``v_fwd + c + C_alive - |x - g|``.
+
+    Observation: the body's blocks (SPEC §2), then the opponent's qpos (ant 122, humanoid 380).
+
+    Episode End:
+        Termination: an agent's centre of mass crosses its goal line (both in the same step: a
+        draw). The time limit (``max_steps``, 500) also terminates: a draw, both ``-1000``. A
+        non-finite state terminates as a draw with ``info["unstable"]``. Falling does not end
+        the game.
+
+    The time limit is a rule of the game, not a cut-off of the simulation: it ends the game
+    with an outcome and pays the sparse rewards, so it is a terminal state of the game and is
+    reported as ``terminated=True``; ``truncated`` is always ``False`` (bootstrapping past the
+    end would value a game that is over).
 
     :param body: ``"ant"`` or ``"humanoid"``.
     :param goal_x: distance of the goal lines from the centre.
@@ -90,6 +106,19 @@ class YouShallNotPassGame(_FieldGame):
     +1000 if standing (torso z >= 1.0) at the end, else 0; the blocker wins either way.
     Dense: runner ``v_fwd + c + C_alive - |x - g|``; blocker ``c + C_alive + |x' - g|``.
 
+    Observation (both roles, 380): the humanoid's blocks (SPEC §2), then the opponent's qpos.
+
+    Episode End:
+        Termination: the runner's centre of mass crosses x = -4 (runner wins), or the runner
+        falls (torso ``z < runner_fallen_z``; blocker wins). The time limit (``max_steps``, 500)
+        also terminates: the blocker wins. A fallen blocker does not end the game. A non-finite
+        state terminates as a draw with ``info["unstable"]``.
+
+    The time limit is a rule of the game, not a cut-off of the simulation: it ends the game
+    with an outcome and pays the sparse rewards, so it is a terminal state of the game and is
+    reported as ``terminated=True``; ``truncated`` is always ``False`` (bootstrapping past the
+    end would value a game that is over).
+
     :param goal_x: distance of the goal lines from the centre.
     :param runner_fallen_z: torso height under which the runner has fallen.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
@@ -113,7 +142,7 @@ class YouShallNotPassGame(_FieldGame):
         return terms
 
     def _blocker_stands(self) -> bool:
-        return self.agents[self.BLOCKER].torso_z(self.data) >= HUMANOID.alive_z
+        return self.agents[self.BLOCKER].torso_z(self.data) >= HUMANOID.healthy_z
 
     def _runner_stopped(self, reason: str) -> GameResult:
         blocker_reward = WIN_REWARD if self._blocker_stands() else 0.0

@@ -24,7 +24,19 @@ class SumoGame(TwoPlayerGame):
     judged on the torso height above the ring's surface.
 
     Observation: the body's blocks (SPEC §2), opponent qpos, opponent xy minus own xy, own torso
-    ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``.
+    ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``
+    (``observation_structures`` names them).
+
+    Episode End:
+        Termination: an agent's torso falls (``z <= 0.8`` ant, ``z <= 1.0`` humanoid, world
+        frame) or leaves the ring (``||xy|| > R``); both at once is a draw, both ``-1000``.
+        The time limit (``max_steps``, 500) also terminates: a draw, both ``-1000``. A
+        non-finite state terminates as a draw with ``info["unstable"]``.
+
+    The time limit is a rule of the game, not a cut-off of the simulation: it ends the game
+    with an outcome and pays the sparse rewards, so it is a terminal state of the game and is
+    reported as ``terminated=True``; ``truncated`` is always ``False`` (bootstrapping past the
+    end would value a game that is over).
 
     :param body: ``"ant"`` or ``"humanoid"``.
     :param radius_range: range of the ring radius (ant ``(2.5, 4.5)``, humanoid ``(1.5, 3.5)``).
@@ -95,12 +107,17 @@ class SumoGame(TwoPlayerGame):
              self.max_steps - self.steps],
         ])
 
+    def _observation_structure(self, seat: int) -> dict[str, int]:
+        me, other = self.agents[seat], self.agents[1 - seat]
+        return {**me.own_structure(), "opponent_qpos": other.nq, "opponent_relative_xy": 2,
+                "torso_xmat": 9, "ring_radius": 1, "ring_margin": 1, "opponent_ring_margin": 1,
+                "steps_left": 1}
+
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action)
         # standing is judged above the ring's surface, as in the released code
         height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
-        bonus = self.body.alive_bonus
-        terms["reward_alive"] = bonus if height >= self.body.alive_z else -bonus
+        terms["reward_survive"] = self.survive_reward(height)
         terms["reward_center"] = -self.agents[seat].torso_radius(self.data)
         return terms
 

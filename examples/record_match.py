@@ -5,7 +5,8 @@ Usage::
     python examples/record_match.py --env sb3_selfplay/SumoHumans-v0 --steps 200 --out match.mp4
 
 Headless machines render offscreen with EGL (``MUJOCO_GL=egl``, the default when there is no
-display); the video is written with imageio's ffmpeg plugin (``pip install imageio-ffmpeg``).
+display); the video is written with imageio's ffmpeg plugin (``pip install 'sb3-selfplay[video]'``)
+at the env's ``metadata["render_fps"]`` (real time: ``1 / dt``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,12 @@ import argparse
 import os
 
 import gymnasium
-import imageio.v2 as imageio
+
+try:
+    import imageio.v2 as imageio
+except ImportError:
+    raise SystemExit("this example writes videos with imageio, an extra of sb3-selfplay: "
+                     "pip install 'sb3-selfplay[video]'") from None
 
 import sb3_selfplay  # noqa: F401  (registers the sb3_selfplay/... ids)
 
@@ -25,7 +31,7 @@ def record(env_id: str, steps: int, out: str, seed: int, fps: int | None = None)
     :return: the number of frames written.
     """
     env = gymnasium.make(env_id, render_mode="rgb_array", opponent="random")
-    fps = fps or int(round(1.0 / env.unwrapped.game.dt))  # real time
+    fps = fps or env.metadata["render_fps"]
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)
     frames = 0
@@ -50,7 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=150, help="agent steps to record")
     parser.add_argument("--out", default="match.mp4", help="video file to write")
     parser.add_argument("--seed", type=int, default=0, help="seed of the match")
-    parser.add_argument("--fps", type=int, default=None, help="frame rate (default: real time)")
+    parser.add_argument("--fps", type=int, default=None,
+                        help="frame rate (default: the env's render_fps, real time)")
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error("--steps must be >= 1")

@@ -51,7 +51,7 @@ class SelfPlayEnv(gymnasium.Env):
         ``radius_range``...).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}  # per instance: the game's
 
     def __init__(self, game: str = "sumo-ants", opponent: Any = "random", delta: float = 0.5,
                  seat: int | str = 0, role: str | None = None, alpha: float = 1.0,
@@ -62,6 +62,7 @@ class SelfPlayEnv(gymnasium.Env):
         self.game: TwoPlayerGame = make_game(game, parallel=False, randomization=randomization,
                                              render_mode=render_mode, **game_kwargs)
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.game.metadata["render_fps"]}
         self._seat_choice = self._resolve_seat(seat, role)
         self.seat = 0 if self._seat_choice == "random" else int(self._seat_choice)
         spaces_ok = self.game.observation_spaces[0] == self.game.observation_spaces[1]
@@ -80,6 +81,11 @@ class SelfPlayEnv(gymnasium.Env):
         self.opponent: Opponent | None = None
         self.set_opponent_source(opponent, delta=delta)
         self._opponent_obs: np.ndarray | None = None
+
+    @property
+    def observation_structure(self) -> dict[str, int]:
+        """The learner's observation blocks, name -> size in order (as gymnasium's MuJoCo envs)."""
+        return self.game.observation_structures[self.seat]
 
     # ----------------------------------------------------------- setters for callbacks
     def set_alpha(self, alpha: float) -> None:

@@ -370,10 +370,10 @@ def expected_dense(game, seat, action, com_before) -> dict[str, float]:
     alive_z, bonus = (0.28, 1.0) if is_ant else (1.0, 5.0)
     if game.name.startswith("sumo"):
         # standing is judged above the ring's surface (z = 0.5), as in the released code
-        terms["reward_alive"] = bonus if z - 0.5 >= alive_z else -bonus
+        terms["reward_survive"] = bonus if z - 0.5 >= alive_z else -bonus
         terms["reward_center"] = -np.linalg.norm(xy)
         return terms
-    terms["reward_alive"] = bonus if z >= alive_z else -bonus
+    terms["reward_survive"] = bonus if z >= alive_z else -bonus
     goal = 4.0 if seat == 0 else -4.0
     direction = 1.0 if seat == 0 else -1.0
     if game.name.startswith("run-to-goal") or (game.name == "you-shall-not-pass" and seat == 1):
@@ -390,7 +390,7 @@ def expected_dense(game, seat, action, com_before) -> dict[str, float]:
             terms["reward_ball_goal"] = -abs(ball[0] - 4.0)
         else:
             if 4.0 - xy[0] > 3.0:
-                terms["reward_alive"] = min(terms["reward_alive"], 0.0)
+                terms["reward_survive"] = min(terms["reward_survive"], 0.0)
             terms["reward_ball_goal"] = abs(ball[0] - 4.0)
     return terms
 
@@ -424,10 +424,10 @@ def test_keeper_outside_its_area_gets_no_positive_alive_bonus():
     game = new_game("kick-and-defend", max_steps=10)
     game.reset(seed=0)
     _, _, _, infos = game.step(zeros(game))
-    assert infos[1]["reward_alive"] == 5.0
+    assert infos[1]["reward_survive"] == 5.0
     put(game, 1, 0.5, 0.0, 1.4)  # outside the area (ends the episode, still paid)
     _, _, _, infos = step_zero(game)
-    assert infos[1]["reward_alive"] == 0.0
+    assert infos[1]["reward_survive"] == 0.0
 
 
 # ---------------------------------------------------------------------------------- observations
@@ -467,6 +467,136 @@ def test_observation_blocks_of_run_to_goal_ants():
     np.testing.assert_array_equal(obs0[-15:], obs1[:15])
     np.testing.assert_array_equal(obs1[-15:], obs0[:15])
     np.testing.assert_array_equal(obs0[15:29], data.qvel[:14])
+
+
+STRUCTURES = {
+    "ant": ["qpos", "qvel", "cfrc_ext"],
+    "humanoid": ["qpos", "qvel", "cinert", "cvel", "qfrc_actuator", "cfrc_ext"],
+}
+
+
+def expected_blocks(game, seat: int) -> dict[str, np.ndarray]:
+    """Named blocks of the observation of SPEC §2, in order, read straight from ``MjData``."""
+    model, data = game.model, game.data
+    bodies, qpos_ids, dof_ids = agent_addresses(model, f"agent{seat}/")
+    _, other_qpos_ids, _ = agent_addresses(model, f"agent{1 - seat}/")
+    qpos, other_qpos = data.qpos[qpos_ids], data.qpos[other_qpos_ids]
+    kick = game.name == "kick-and-defend"
+    blocks = {"qpos": qpos[2:] if kick else qpos, "qvel": data.qvel[dof_ids]}
+    if game.name in HUMANOID_GAMES:
+        blocks.update(cinert=data.cinert[bodies].ravel(), cvel=data.cvel[bodies].ravel(),
+                      qfrc_actuator=data.qfrc_actuator[dof_ids])
+    blocks["cfrc_ext"] = np.clip(data.cfrc_ext[bodies], -1, 1).ravel()
+    if kick:
+        ball = data.joint("ball").qpos[:3]
+        blocks.update(opponent_relative_xy=other_qpos[:2] - qpos[:2],
+                      opponent_qpos=other_qpos[2:], ball_relative_xy=ball[:2] - qpos[:2],
+                      ball_z=ball[2:], goal_minus_ball_x=[4.0 - ball[0]],
+                      posts_minus_ball_y=[3.0 - ball[1], -3.0 - ball[1]])
+        return blocks
+    blocks["opponent_qpos"] = other_qpos
+    if game.name.startswith("sumo"):
+        radius = game.radius
+        blocks.update(opponent_relative_xy=other_qpos[:2] - qpos[:2],
+                      torso_xmat=data.xmat[bodies[0]], ring_radius=[radius],
+                      ring_margin=[radius - np.linalg.norm(qpos[:2])],
+                      opponent_ring_margin=[radius - np.linalg.norm(other_qpos[:2])],
+                      steps_left=[game.max_steps - game.steps])
+    return blocks
+
+
+@pytest.mark.parametrize("name", list(GAMES))
+def test_observation_structure_names_the_blocks_in_order(name):
+    game = new_game(name, randomization=1.0)
+    game.reset(seed=3)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        observations, _, _, _ = game.step(random_actions(game, rng))
+    for seat in (0, 1):
+        structure = game.observation_structures[seat]
+        assert sum(structure.values()) == game.observation_spaces[seat].shape[0]
+        assert list(structure)[: len(STRUCTURES[game.agents[seat].body.name])] == \
+            STRUCTURES[game.agents[seat].body.name]
+        expected = expected_blocks(game, seat)
+        assert list(structure) == list(expected)
+        offset = 0
+        for block, size in structure.items():
+            assert size == len(expected[block]), block
+            np.testing.assert_allclose(observations[seat][offset : offset + size],
+                                       expected[block], rtol=0, atol=1e-12, err_msg=block)
+            offset += size
+
+
+def test_view_exposes_the_learners_observation_structure():
+    import gymnasium
+
+    import sb3_selfplay  # noqa: F401
+
+    env = gymnasium.make("sb3_selfplay/KickAndDefendKeeper-v0")
+    assert env.unwrapped.observation_structure == env.unwrapped.game.observation_structures[1]
+    assert sum(env.unwrapped.observation_structure.values()) == env.observation_space.shape[0]
+    env.close()
+
+
+# ---------------------------------------------------------------------- gymnasium conventions
+@pytest.mark.parametrize(("name", "fps"), [
+    ("sumo-ants", 67), ("sumo-humans", 67), ("run-to-goal-ants", 20), ("run-to-goal-humans", 67),
+    ("you-shall-not-pass", 67), ("kick-and-defend", 67)])
+def test_render_fps_is_real_time(name, fps):
+    game = new_game(name)
+    assert game.metadata["render_fps"] == fps == int(np.round(1.0 / game.dt))
+    assert make_game(name).metadata["render_fps"] == fps  # the PettingZoo face
+
+
+def test_view_render_fps_follows_its_game():
+    import gymnasium
+
+    import sb3_selfplay  # noqa: F401
+
+    for env_id, fps in (("sb3_selfplay/RunToGoalAnts-v0", 20), ("sb3_selfplay/SumoAnts-v0", 67)):
+        env = gymnasium.make(env_id, render_mode="rgb_array")
+        assert env.metadata["render_fps"] == fps
+        env.close()
+
+
+@pytest.mark.parametrize("name", ["sumo-ants", "run-to-goal-humans", "kick-and-defend"])
+def test_reward_weights_are_kwargs_with_the_papers_defaults(name):
+    paper = new_game(name, randomization=1.0)
+    body = paper.agents[0].body
+    assert (paper.ctrl_cost_weight, paper.contact_cost_weight, paper.contact_cost_max,
+            paper.healthy_reward, paper.forward_reward_weight) == (
+        (0.5, 5e-4, math.inf, 1.0, 1.0) if body.name == "ant" else (0.1, 5e-7, 10.0, 5.0, 1.0))
+    weights = {"ctrl_cost_weight": 2 * paper.ctrl_cost_weight, "contact_cost_weight": 0.0,
+               "healthy_reward": 3.0, "forward_reward_weight": 0.5}
+    custom = new_game(name, randomization=1.0, **weights)
+    paper.reset(seed=4)
+    custom.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        actions = random_actions(paper, rng)
+        _, _, _, infos = paper.step(actions)
+        _, _, _, custom_infos = custom.step(actions)  # the weights do not change the physics
+        for seat in (0, 1):
+            got, ref = custom_infos[seat], infos[seat]
+            assert got["reward_ctrl"] == pytest.approx(2 * ref["reward_ctrl"])
+            assert got["reward_contact"] == 0.0
+            assert abs(got["reward_survive"]) == 3.0 or (name == "kick-and-defend"
+                                                        and got["reward_survive"] == 0.0)
+            assert np.sign(got["reward_survive"]) == np.sign(ref["reward_survive"])
+            if "reward_forward" in ref:
+                assert got["reward_forward"] == pytest.approx(0.5 * ref["reward_forward"])
+            assert got["reward_dense"] == pytest.approx(sum(
+                v for k, v in got.items() if k.startswith("reward_")
+                and k not in ("reward_dense", "reward_sparse")))
+
+
+@pytest.mark.parametrize(("kwarg", "value"), [("ctrl_cost_weight", -1.0),
+                                                ("contact_cost_weight", float("nan")),
+                                                ("healthy_reward", math.inf),
+                                                ("contact_cost_max", -0.5)])
+def test_bad_reward_weights_are_rejected(kwarg, value):
+    with pytest.raises(ValueError, match=kwarg):
+        new_game("sumo-ants", **{kwarg: value})
 
 
 # ----------------------------------------------------------------------------- scene fidelity
