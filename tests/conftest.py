@@ -6,6 +6,7 @@ This runs before any test module imports mujoco (MuJoCo reads ``MUJOCO_GL`` at i
 from __future__ import annotations
 
 import os
+from collections import Counter
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -45,3 +46,21 @@ def counting_loads(monkeypatch) -> list[str]:
 
     monkeypatch.setattr(store_module, "load_snapshot", counting)
     return calls
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    """Say why tests were skipped, grouped by reason, even under ``-q``.
+
+    Most skips mean missing data (the released agent zoo) or hardware (EGL); a bare
+    "42 skipped" hides that a whole part of the suite did not run.
+    """
+    reasons: Counter[str] = Counter()
+    for report in terminalreporter.stats.get("skipped", []):
+        longrepr = report.longrepr
+        reason = longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+        reasons[reason.removeprefix("Skipped: ")] += 1
+    if not reasons:
+        return
+    terminalreporter.section("why tests were skipped", sep="-")
+    for reason, count in reasons.most_common():
+        terminalreporter.write_line(f"{count} skipped: {reason}")
