@@ -27,12 +27,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .envs import GAMES, TwoPlayerGame
+from .envs import GAMES, TwoPlayerGame, make_game, unit_interval
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
-from .store import Snapshot, SnapshotError, load_snapshot, snapshot_id
-from .view import ENV_IDS
+from .registration import ENV_IDS
+from .store import SUFFIX, Snapshot, SnapshotError, load_snapshot, snapshot_id
 
 __all__ = ["CLIError", "build_parser", "main"]
 
@@ -96,12 +96,9 @@ _non_negative_int = _int_at_least(0)
 def _unit_float(value: str) -> float:
     """Parse a float in [0, 1]."""
     try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
-    if not 0.0 <= number <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {number}")
-    return number
+        return unit_interval(value, "value")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _seat_a(value: str) -> int | str:
@@ -116,11 +113,7 @@ def _seat_a(value: str) -> int | str:
 # ------------------------------------------------------------------------------- players
 def _build_game(game: str, max_steps: int | None) -> TwoPlayerGame:
     """Build a game by name, with an optional episode length limit."""
-    cls, fixed = GAMES[game]
-    kwargs: dict[str, Any] = dict(fixed)
-    if max_steps is not None:
-        kwargs["max_steps"] = max_steps
-    return cls(**kwargs)
+    return make_game(game, parallel=False, **_game_kwargs(max_steps))
 
 
 def _game_kwargs(max_steps: int | None) -> dict[str, Any]:
@@ -158,13 +151,24 @@ def _load_player(spec: str, game: str, seat: int | None) -> Any:
         return load_reference_agent(path, game, seat)
     path = Path(spec)
     if path.is_dir():
-        raise CLIError(f"player {spec!r} is a directory; pass one snapshot file, "
-                       f"e.g. {path / 'main' / 'v00000001.safetensors'}")
+        newest = _newest_snapshot_file(path)
+        hint = (f"e.g. the newest one there, {newest}" if newest is not None
+                else f"it holds no snapshot files (*{SUFFIX}), nor do its subfolders")
+        raise CLIError(f"player {spec!r} is a directory; pass one snapshot file: {hint}")
     if not path.is_file():
         raise CLIError(f"player {spec!r}: no such snapshot file (a player is one of "
                        f"{', '.join(OPPONENT_KINDS)}, a snapshot file, or {REF_PREFIX}PATH "
                        "for a reference agent)")
     return load_snapshot(path)
+
+
+def _newest_snapshot_file(directory: Path) -> Path | None:
+    """The most recently written snapshot file in ``directory`` (a store member's folder) or
+    in its subfolders (a store root), or ``None`` if there is none."""
+    files = [*directory.glob(f"*{SUFFIX}"), *directory.glob(f"*/*{SUFFIX}")]
+    if not files:
+        return None
+    return max(files, key=lambda file: (file.stat().st_mtime_ns, file.name))
 
 
 def _label(spec: str, player: Any) -> str:
@@ -190,8 +194,8 @@ def _unique(labels: Sequence[str]) -> list[str]:
 
 def _check_symmetric(game: str, seat_a: int | str | None) -> int | str:
     """Resolve ``--seat-a``: alternate by default, explicit in asymmetric games."""
-    roles = GAMES[game][0].roles
-    symmetric = roles == ("agent0", "agent1")
+    cls = GAMES[game][0]
+    symmetric, roles = cls.symmetric, cls.roles
     if seat_a is None:
         seat_a = "alternate" if symmetric else None
     if seat_a is None or (seat_a == "alternate" and not symmetric):
@@ -226,7 +230,7 @@ def _cmd_envs(args: argparse.Namespace) -> int:
     print("games (for evaluate and crossplay):")
     for name in GAMES:
         game = built(name)
-        roles = " vs ".join(game.roles) if game.roles != ("agent0", "agent1") else "symmetric"
+        roles = "symmetric" if game.symmetric else " vs ".join(game.roles)
         print(f"  {name} ({roles})")
     for game in games.values():
         game.close()
@@ -357,6 +361,8 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
     """``crossplay``: every pair of players plays N games; print win rates and Elo ratings."""
     if len(args.players) < 2:
         raise CLIError(f"crossplay needs at least two players, got {len(args.players)}")
+    if args.plot and importlib.util.find_spec("matplotlib") is None:
+        raise CLIError("--plot needs matplotlib, an extra: pip install 'sb3-selfplay[plot]'")
     if args.plot and Path(args.plot).parent != Path("") and not Path(args.plot).parent.is_dir():
         raise CLIError(f"--plot: directory {str(Path(args.plot).parent)!r} does not exist")
     loaded = [_load_player(spec, args.game, None) for spec in args.players]
@@ -370,8 +376,8 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
                             progress=not args.no_progress_bar)
     except ValueError as exc:
         raise CLIError(str(exc)) from exc
-    symmetric = GAMES[args.game][0].roles == ("agent0", "agent1")
-    roles = GAMES[args.game][0].roles
+    cls = GAMES[args.game][0]
+    symmetric, roles = cls.symmetric, cls.roles
     how = ("seats alternate" if symmetric
            else f"rows play the {roles[0]}, columns the {roles[1]}")
     print(f"cross-play in {args.game}, {args.games} games per pair ({how}); "

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .view import ENV_IDS
+from .registration import ENV_IDS
 
 __all__ = [
     "ALGOS",

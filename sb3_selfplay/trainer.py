@@ -53,8 +53,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 from .callbacks import SelfPlayCallback
 from .envs import GAMES
 from .presets import ALGOS, PRESET_KEYS, policy_kwargs, preset
+from .registration import ENV_IDS
 from .store import SnapshotStore
-from .view import ENV_IDS
 
 __all__ = [
     "Member",

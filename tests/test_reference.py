@@ -709,7 +709,7 @@ def test_reference_agent_is_a_view_opponent_and_an_evaluation_player():
 
     path = ZOO_DIR / "agent-zoo_run-to-goal_ants_agent2_parameters-v1.pkl"
     opponent = load_reference_agent(path, "run-to-goal-ants", seat=1)
-    env = gymnasium.make("sb3_selfplay/RunToGoalAnts-v0", opponent=opponent)
+    env = gymnasium.make("sb3_selfplay/RunToGoalAnts-v0", opponent=opponent, seat=0)
     obs, info = env.reset(seed=0)
     assert info["opponent"] == opponent.name
     start_x = env.unwrapped.game.agents[1].com(env.unwrapped.game.data)[0]
