@@ -346,8 +346,9 @@ def test_plot_cross_play_names_the_extra_without_matplotlib(monkeypatch, tmp_pat
 def test_progress_bars_are_rich_like_sb3s(monkeypatch):
     import warnings
 
-    import sb3_selfplay.evaluate as evaluate
     from tqdm.rich import tqdm_rich
+
+    import sb3_selfplay.evaluate as evaluate
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no TqdmExperimentalWarning leaks to the user
