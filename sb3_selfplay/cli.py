@@ -401,6 +401,43 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    """``tune``: an Optuna study of self-play settings, scored by win rate against a panel."""
+    if importlib.util.find_spec("optuna") is None:
+        raise CLIError("tune needs optuna: pip install 'sb3-selfplay[tune]'")
+    from . import tune
+
+    run_dir = Path(args.run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise CLIError(f"--run-dir {str(run_dir)!r} exists and is not a directory")
+    if args.reference is not None and not Path(args.reference).is_file():
+        raise CLIError(f"--reference: file {args.reference!r} does not exist")
+    if args.reference is not None and ENV_IDS[args.env_id[len(NAMESPACE):]].game \
+            not in REFERENCE_GAMES:
+        raise CLIError(f"--reference: no released agents exist for {args.env_id}")
+    try:
+        storage = tune.make_storage(args.storage, run_dir)
+        pruner = tune.make_pruner(args.pruner)
+    except (tune.StorageError, ValueError) as exc:
+        raise CLIError(str(exc)) from None
+    config = tune.TuneConfig(env_id=args.env_id, run_dir=run_dir, budget=args.budget,
+                             reports=args.reports, games=args.games, algo=args.algo,
+                             max_pool=args.max_pool, n_envs=args.n_envs,
+                             max_steps=args.max_steps, reference=args.reference,
+                             seed=args.seed)
+    study_name = args.study_name or tune.default_study_name(args.env_id)
+    panel = ", ".join([*tune.PANEL, *([Path(args.reference).name] if args.reference else [])])
+    print(f"tuning {args.env_id}: study {study_name!r}, {args.trials} trials of "
+          f"{args.budget} timesteps in this process, scored against {panel}")
+    try:
+        study = tune.run_study(config, args.trials, storage, study_name, pruner,
+                               sampler_seed=args.sampler_seed)
+    except ValueError as exc:  # this worker's settings differ from the study's
+        raise CLIError(str(exc)) from None
+    tune.summarize(study, run_dir)
+    return 0
+
+
 # -------------------------------------------------------------------------------- parser
 def _add_match_options(parser: argparse.ArgumentParser, games_default: int) -> None:
     parser.add_argument("--games", type=_positive_int, default=games_default,
@@ -498,6 +535,47 @@ def build_parser() -> argparse.ArgumentParser:
                            help="save the win-rate heatmap to this PNG file")
     _add_match_options(crossplay, games_default=20)
     crossplay.set_defaults(func=_cmd_crossplay)
+
+    tune_cmd = commands.add_parser(
+        "tune", help="hyperparameter search (Optuna) scored against fixed players",
+        description="An Optuna study of self-play PPO settings: each trial trains by self-play "
+                    "and is scored by its win rate against zero, random and (--reference) the "
+                    "released agent; bad trials are pruned. Prints the best trial's train "
+                    "command and saves optimization_history.png and param_importances.png.")
+    tune_cmd.add_argument("env_id", metavar="ENV_ID", type=_env_id,
+                          help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)")
+    tune_cmd.add_argument("--trials", type=_positive_int, default=20,
+                          help="trials this process runs (several workers add up); default 20")
+    tune_cmd.add_argument("--budget", type=_positive_int, default=200_000,
+                          help="timesteps per trial, all pool members together; default 200000")
+    tune_cmd.add_argument("--run-dir", default="runs/tune",
+                          help="trial folders, default SQLite study and plots; default runs/tune")
+    tune_cmd.add_argument("--storage", default=None,
+                          help="default: sqlite file RUN_DIR/study.db; postgresql://USER@HOST:"
+                               "PORT/DB for several machines; journal:PATH or PATH.log for "
+                               "Optuna's journal file (shared filesystem)")
+    tune_cmd.add_argument("--study-name", default=None,
+                          help="study name in the storage; default tune-<EnvId>")
+    tune_cmd.add_argument("--reference", default=None, metavar="PATH",
+                          help="released agent parameter file to add to the panel")
+    tune_cmd.add_argument("--algo", choices=ALGOS, default="ppo")
+    tune_cmd.add_argument("--reports", type=_positive_int, default=4,
+                          help="evaluations per trial (intermediate values for the pruner)")
+    tune_cmd.add_argument("--games", type=_positive_int, default=20,
+                          help="games against each panel player per evaluation; default 20")
+    tune_cmd.add_argument("--pruner", default="median",
+                          help="median (default), halving, threshold:WIN_RATE or none")
+    tune_cmd.add_argument("--max-pool", type=_positive_int, default=3,
+                          help="largest pool size to try (1: no pools); default 3")
+    tune_cmd.add_argument("--n-envs", type=_positive_int, default=None,
+                          help="parallel envs per member (default: the preset's)")
+    tune_cmd.add_argument("--max-steps", type=_positive_int, default=None,
+                          help="episode length limit (smoke tests; default: the game's own)")
+    tune_cmd.add_argument("--seed", type=_non_negative_int, default=0,
+                          help="trial N trains with seed + N")
+    tune_cmd.add_argument("--sampler-seed", type=_non_negative_int, default=None,
+                          help="seed of the TPE sampler (give each worker its own)")
+    tune_cmd.set_defaults(func=_cmd_tune)
     return parser
 
 
