@@ -7,6 +7,8 @@ has no plugin entry points; ``rl_zoo3 --gym-packages sb3_selfplay`` and
 
 from __future__ import annotations
 
+import sys
+
 import gymnasium
 
 from .view import ENV_IDS, SelfPlayEnv
@@ -29,3 +31,8 @@ def register_envs() -> None:
 
 
 register_envs()
+
+if "rl_zoo3.hyperparams_opt" in sys.modules:  # imported by rl_zoo3 --gym-packages sb3_selfplay
+    from .zoo import register as _register_with_rl_zoo3
+
+    _register_with_rl_zoo3()

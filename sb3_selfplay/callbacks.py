@@ -271,7 +271,12 @@ class SelfPlayCallback(CallbackList):
     ``snapshot_every`` rollouts, anneals α and (optionally) raises the randomization level, and
     logs outcomes. Opponents switch at each env's next reset.
 
-    :param snapshot_dir: snapshot store directory shared by learner and opponents.
+    :param snapshot_dir: snapshot store directory shared by learner and opponents; by default
+        ``snapshots`` inside the run's own folder, found at the start of training: rl-zoo3's
+        experiment folder (``logs/<algo>/<env>_<N>``), for an rl-zoo3 ``-optimize`` trial its
+        ``trial_<N>`` folder, otherwise the SB3 logger's folder (see
+        :func:`sb3_selfplay.zoo.run_folder`). In an ``-optimize`` trial the self-play settings
+        the trial sampled (δ, snapshot interval, annealing length) replace the given ones.
     :param snapshot_every: save a snapshot every this many rollouts (paper: 1).
     :param anneal_timesteps: α goes from 1 to 0 over this many timesteps; by default over
         ``anneal_rollouts`` rollouts.
@@ -292,19 +297,21 @@ class SelfPlayCallback(CallbackList):
     or rl-zoo3's ``-i``, see :func:`timesteps_before`) picks α up where it stopped.
     """
 
-    def __init__(self, snapshot_dir: str, snapshot_every: int = 1,
+    def __init__(self, snapshot_dir: str | None = None, snapshot_every: int = 1,
                  anneal_timesteps: int | None = None, anneal_rollouts: int = 500,
                  curriculum_timesteps: int | None = None, randomization_start: float = 0.0,
                  delta: float | None = None, name: str = "main",
                  pool: list[str] | None = None, set_opponents: bool = True,
                  verbose: int = 0) -> None:
-        self.snapshot_dir = str(Path(snapshot_dir))
-        self.snapshots = SnapshotCallback(self.snapshot_dir, snapshot_every, name=name,
+        # without a snapshot_dir the store is bound at the start of training (_bind_store)
+        self.snapshot_dir: str | None = None if snapshot_dir is None else str(Path(snapshot_dir))
+        self.snapshots = SnapshotCallback(self.snapshot_dir or ".", snapshot_every, name=name,
                                           verbose=verbose)
         self.anneal_rollouts = _positive_int(anneal_rollouts, "anneal_rollouts")
         self.annealing = ExplorationAnnealing(anneal_timesteps or 0, verbose=verbose)
         self._anneal_from_rollouts = anneal_timesteps is None
         self.outcomes = OutcomeLogger(self.snapshot_dir, name=name)
+        self.trial_params: dict = {}  # self-play settings taken from an rl-zoo3 -optimize trial
         callbacks: list[BaseCallback] = [self.snapshots, self.annealing, self.outcomes]
         self.curriculum: RandomizationCurriculum | None = None
         if curriculum_timesteps is not None:
@@ -320,7 +327,27 @@ class SelfPlayCallback(CallbackList):
         super().__init__(callbacks)
         self.verbose = verbose
 
+    def _bind_store(self) -> None:
+        """Find the run's folder (rl-zoo3 experiment or trial, or the SB3 logger's folder)."""
+        from .zoo import apply_trial_params, run_folder
+
+        folder, trial = run_folder(self.logger.get_dir() if self.logger is not None else None)
+        if trial is not None:
+            self.trial_params = apply_trial_params(self, trial, self.locals.get("total_timesteps"))
+        if self.snapshot_dir is not None:
+            return
+        if folder is None:
+            raise ValueError("SelfPlayCallback: no snapshot_dir given and no run folder found "
+                             "(not in rl-zoo3 and the SB3 logger has no folder); pass snapshot_dir")
+        self.snapshot_dir = str(folder / "snapshots")
+        self.snapshots.store = SnapshotStore(self.snapshot_dir)
+        self.outcomes.store = SnapshotStore(self.snapshot_dir)
+        if self.verbose:
+            print(f"SelfPlayCallback: snapshots in {self.snapshot_dir}")
+
     def _on_training_start(self) -> None:
+        if not self._opponents_set:
+            self._bind_store()
         if self._anneal_from_rollouts:
             n_steps = int(getattr(self.model, "n_steps", 1))
             self.annealing.timesteps = self.anneal_rollouts * n_steps * self.training_env.num_envs

@@ -4,7 +4,8 @@
 # The paper (Bansal et al. 2018): Adam lr 1e-3, clip 0.2, gamma 0.995, GAE lambda 0.95,
 # 6 epochs per iteration, alpha annealed to 0 over 500 iterations (1000 for Kick and
 # Defend). Batches here are sized for one machine, not the paper's 409600 samples per iteration.
-# SelfPlayCallback snapshots every rollout into snapshot_dir and points the envs at it.
+# SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
+# -optimize trial its own) and points the envs at it.
 
 sb3_selfplay/SumoAnts-v0:
   n_envs: 8
@@ -24,7 +25,6 @@ sb3_selfplay/SumoAnts-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/SumoAnts-v0
         anneal_rollouts: 500
 
 sb3_selfplay/SumoHumans-v0:
@@ -45,7 +45,6 @@ sb3_selfplay/SumoHumans-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/SumoHumans-v0
         anneal_rollouts: 500
 
 sb3_selfplay/RunToGoalAnts-v0:
@@ -66,7 +65,6 @@ sb3_selfplay/RunToGoalAnts-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/RunToGoalAnts-v0
         anneal_rollouts: 500
 
 sb3_selfplay/RunToGoalHumans-v0:
@@ -87,7 +85,6 @@ sb3_selfplay/RunToGoalHumans-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/RunToGoalHumans-v0
         anneal_rollouts: 500
 
 sb3_selfplay/YouShallNotPassRunner-v0:
@@ -108,7 +105,6 @@ sb3_selfplay/YouShallNotPassRunner-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/YouShallNotPassRunner-v0
         anneal_rollouts: 500
 
 sb3_selfplay/YouShallNotPassBlocker-v0:
@@ -129,7 +125,6 @@ sb3_selfplay/YouShallNotPassBlocker-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/YouShallNotPassBlocker-v0
         anneal_rollouts: 500
 
 sb3_selfplay/KickAndDefendKicker-v0:
@@ -150,7 +145,6 @@ sb3_selfplay/KickAndDefendKicker-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/KickAndDefendKicker-v0
         anneal_rollouts: 1000
 
 sb3_selfplay/KickAndDefendKeeper-v0:
@@ -171,5 +165,4 @@ sb3_selfplay/KickAndDefendKeeper-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/KickAndDefendKeeper-v0
         anneal_rollouts: 1000

@@ -4,7 +4,8 @@
 # The paper (Bansal et al. 2018): Adam lr 1e-3, clip 0.2, gamma 0.995, GAE lambda 0.95,
 # 3 epochs per iteration, alpha annealed to 0 over 500 iterations (1000 for Kick and
 # Defend). Batches here are sized for one machine, not the paper's 409600 samples per iteration.
-# SelfPlayCallback snapshots every rollout into snapshot_dir and points the envs at it.
+# SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
+# -optimize trial its own) and points the envs at it.
 
 sb3_selfplay/SumoAnts-v0:
   n_envs: 8
@@ -26,7 +27,6 @@ sb3_selfplay/SumoAnts-v0:
   policy_kwargs: "__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs()"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/lstm/SumoAnts-v0
         anneal_rollouts: 500
 
 sb3_selfplay/SumoHumans-v0:
@@ -49,7 +49,6 @@ sb3_selfplay/SumoHumans-v0:
   policy_kwargs: "__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs()"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/lstm/SumoHumans-v0
         anneal_rollouts: 500
 
 sb3_selfplay/KickAndDefendKicker-v0:
@@ -72,7 +71,6 @@ sb3_selfplay/KickAndDefendKicker-v0:
   policy_kwargs: "__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs()"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/lstm/KickAndDefendKicker-v0
         anneal_rollouts: 1000
 
 sb3_selfplay/KickAndDefendKeeper-v0:
@@ -95,5 +93,4 @@ sb3_selfplay/KickAndDefendKeeper-v0:
   policy_kwargs: "__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs()"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        snapshot_dir: logs/snapshots/lstm/KickAndDefendKeeper-v0
         anneal_rollouts: 1000
