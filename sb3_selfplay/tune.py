@@ -103,7 +103,8 @@ class TrialParams:
         return values
 
     def train_command(self, env_id: str, run_dir: str | Path, timesteps: int,
-                      algo: str = "ppo", seed: int = 0, max_steps: int | None = None) -> str:
+                      algo: str = "ppo", seed: int = 0, max_steps: int | None = None,
+                      n_envs: int | None = None) -> str:
         """The ``sb3-selfplay train`` command line that trains with these settings.
 
         :param env_id: the env id.
@@ -112,6 +113,7 @@ class TrialParams:
         :param algo: ``ppo`` or ``recurrentppo``.
         :param seed: the seed.
         :param max_steps: episode length limit, if the study used one.
+        :param n_envs: parallel envs per member, if the study set them.
         """
         args = ["sb3-selfplay", "train", env_id, "--run-dir", str(run_dir),
                 "--pool", str(self.pool), "--algo", algo, "--timesteps", str(timesteps),
@@ -120,6 +122,8 @@ class TrialParams:
                 "--width", str(self.width), "--delta", f"{self.delta:.3g}",
                 "--anneal-timesteps", str(self.anneal_timesteps),
                 "--snapshot-every", str(self.snapshot_every), "--seed", str(seed)]
+        if n_envs is not None:
+            args += ["--n-envs", str(n_envs)]
         if max_steps is not None:
             args += ["--max-steps", str(max_steps)]
         return shlex.join(args)
@@ -389,7 +393,7 @@ class SelfPlayObjective:
         trial.set_user_attr("run_dir", str(trial_dir))
         trial.set_user_attr("command", params.train_command(
             config.env_id, config.run_dir / "best", per_member, config.algo,
-            config.seed + trial.number, config.max_steps))
+            config.seed + trial.number, config.max_steps, config.n_envs))
         hyperparams = params.hyperparams()
         if config.n_envs is not None:
             hyperparams["n_envs"] = config.n_envs
@@ -463,6 +467,7 @@ def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         sampler = optuna.samplers.TPESampler(seed=sampler_seed, n_startup_trials=5,
                                              multivariate=True, constant_liar=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize",
                                 sampler=sampler, pruner=pruner, load_if_exists=True)
     _check_study_attrs(study, config)
@@ -473,7 +478,6 @@ def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
         print(f"trial {trial.number} {trial.state.name.lower()}{value} "
               f"({len(study.trials)} trials in the study)", flush=True)
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True)
     return study
 

@@ -123,22 +123,14 @@ def sample_selfplay_ppo_params(trial: Any, n_actions: int, n_envs: int,
     :param n_timesteps: the trial's budget (caps the rollout length); default 1e6.
     :return: keyword arguments for the algorithm.
     """
-    import torch
-
-    from .policies import lstm_policy_kwargs
+    from .presets import policy_kwargs
     from .tune import sample_params
 
     params = sample_params(trial, int(n_timesteps or 1_000_000), n_envs=n_envs, max_pool=1)
-    if recurrent:
-        policy_kwargs = lstm_policy_kwargs()
-        policy_kwargs["lstm_hidden_size"] = params.width
-        policy_kwargs["features_extractor_kwargs"] = dict(features_dim=params.width)
-    else:
-        policy_kwargs = dict(net_arch=dict(pi=[params.width] * 2, vf=[params.width] * 2),
-                             activation_fn=torch.nn.Tanh)
+    kwargs = policy_kwargs("recurrentppo" if recurrent else "ppo", params.width)
     return dict(learning_rate=params.learning_rate, n_steps=params.n_steps,
                 batch_size=params.batch_size, n_epochs=params.n_epochs,
-                policy_kwargs=policy_kwargs)
+                policy_kwargs=kwargs)
 
 
 def _dispatcher(algo: str, original: Any) -> Any:
