@@ -21,7 +21,9 @@ member for ``budget // K`` steps, so pools compete at equal cost.
 from __future__ import annotations
 
 import math
+import os
 import shlex
+import socket
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -213,12 +215,8 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
                            "mysql://..., sqlite:///FILE.db, journal:PATH or a FILE.log path")
     if dialect == "postgres":
         spec = "postgresql" + spec[len("postgres"):]
-    if dialect.startswith("postgres") and "+" not in scheme:
-        try:
-            import psycopg2  # noqa: F401
-        except ImportError:
-            raise StorageError(f"storage {spec!r} needs the PostgreSQL driver: "
-                               "pip install psycopg2-binary (or sb3-selfplay[tune])") from None
+    if spec.startswith("postgresql://"):
+        spec = spec.replace("postgresql://", f"postgresql+{_postgres_driver(spec)}://", 1)
     kwargs: dict[str, Any] = {}
     if dialect != "sqlite":
         # a worker that dies keeps no trial RUNNING forever: its trial is marked FAILED
@@ -233,6 +231,18 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
     except Exception as exc:  # sqlalchemy.exc.OperationalError, ArgumentError, ...
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise StorageError(f"cannot open storage {spec!r}: {first}") from None
+
+
+def _postgres_driver(spec: str) -> str:
+    """The installed PostgreSQL driver for a URL that names none (SQLAlchemy's default differs
+    between versions: psycopg2 in 2.0, psycopg 3 in 2.1)."""
+    import importlib.util
+
+    for module in ("psycopg", "psycopg2"):
+        if importlib.util.find_spec(module) is not None:
+            return module
+    raise StorageError(f"storage {spec!r} needs a PostgreSQL driver: pip install "
+                       "'psycopg[binary]' (or sb3-selfplay[tune])")
 
 
 def make_pruner(spec: str) -> optuna.pruners.BasePruner:
@@ -391,6 +401,7 @@ class SelfPlayObjective:
         per_member = max(config.budget // params.pool, 1)
         trial_dir = config.run_dir / f"trial_{trial.number:04d}"
         trial.set_user_attr("run_dir", str(trial_dir))
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         trial.set_user_attr("command", params.train_command(
             config.env_id, config.run_dir / "best", per_member, config.algo,
             config.seed + trial.number, config.max_steps, config.n_envs))
