@@ -9,6 +9,7 @@ torch and SB3 are imported when a view is made (or :class:`SelfPlayEnv` is first
 
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 from .registration import ENV_IDS, register_envs
@@ -30,3 +31,8 @@ def __getattr__(name: str) -> Any:
 
 
 register_envs()
+
+if "rl_zoo3.hyperparams_opt" in sys.modules:  # imported by rl_zoo3 --gym-packages sb3_selfplay
+    from .zoo import register as _register_with_rl_zoo3
+
+    _register_with_rl_zoo3()

@@ -121,7 +121,8 @@ _ZOO_HEADER = """\
 # Train:
 #   python -m rl_zoo3.train --algo {zoo_algo} --env sb3_selfplay/SumoAnts-v0 \\
 #       --gym-packages sb3_selfplay --conf-file zoo_configs/{file}
-# SelfPlayCallback snapshots every rollout and points the envs at the store. Symmetric games
+# SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
+# -optimize trial its own) and points the envs at that store. Symmetric games
 # train with seat "random" so each snapshot can play either seat. An asymmetric id trains one
 # role; its snapshots never play the other role, so it faces the initial opponent unless
 # opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
