@@ -6,7 +6,8 @@ Layout::
       main/                        # one folder per policy name (a pool member, a role, ...)
         v00000001.safetensors
         v00000002.safetensors
-        .v00000003.<random>.tmp    # a write in progress; ignored by every listing
+        .v00000003.<host>.<pid>.<random>.tmp  # a write in progress; ignored by every listing,
+                                              # removed by the next save once its writer died
 
 A snapshot file is a plain safetensors file. Its tensors are the policy ``state_dict`` (CPU,
 keys prefixed ``policy.``) and, when the learner normalized observations, the running mean and
@@ -21,6 +22,7 @@ variance (``obs_rms.mean``, ``obs_rms.var``, float64). Its header metadata (str 
 
 Writes are atomic: the bytes go to a hidden temp file in the same folder, are fsynced, and are
 hard-linked to the final name, which fails if that name exists (nothing is ever overwritten).
+Files are created like ordinary files (mode 0666 less the umask).
 Loads never unpickle anything: only safetensors and JSON are parsed, and only classes from
 explicit allowlists are instantiated.
 """
@@ -32,8 +34,9 @@ import json
 import math
 import os
 import re
+import secrets
+import socket
 import struct
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -43,7 +46,7 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
-from safetensors.torch import load as _safetensors_load
+from safetensors import safe_open
 from safetensors.torch import save as _safetensors_save
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -124,11 +127,34 @@ _ALLOWED_KWARGS: dict[str, frozenset[str]] = {
 
 _FILE_RE = re.compile(r"^v(\d{8,})" + re.escape(SUFFIX) + r"$")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
-_MAX_HEADER_BYTES = 100 * 1024 * 1024
+#: bounds on what a file may make the reader do (see "Reading" below); generous for real
+#: policies: the paper's largest is about 1.5 MB with a header of a few KB
+_MAX_FILE_BYTES = 256 * 1024 * 1024
+_MAX_HEADER_BYTES = 16 * 1024 * 1024
+_MAX_JSON_DEPTH = 32
+_MAX_INT = 2**63 - 1
+_MAX_WIDTH = 2**20
+_MAX_SPACE_ELEMENTS = 2**24
+#: a declared policy may be at most this many times bigger than the tensors in its file
+_PARAMETER_SLACK = 4
+_SPACE_DTYPES = frozenset(
+    {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "uint16",
+     "uint32", "uint64", "bool"}
+)
+_FLOAT_DTYPES = frozenset({"F16", "BF16", "F32", "F64"})
+_JSON_STRING_RE = re.compile(r'"(?:[^"\\]|\\.)*"')
+_JSON_OPEN = np.frombuffer(b"[{", dtype=np.uint8)
+_JSON_CLOSE = np.frombuffer(b"]}", dtype=np.uint8)
 _POLICY_PREFIX = "policy."
 _MEAN_KEY = "obs_rms.mean"
 _VAR_KEY = "obs_rms.var"
-_AUTO_VERSION_TRIES = 100
+_TMP_SUFFIX = ".tmp"
+_TMP_RE = re.compile(r"^\.v\d{8,}\..*" + re.escape(_TMP_SUFFIX) + "$")
+#: temp names written since writer ids are recorded: .v<version>.<host>.<pid>.<random>.tmp
+_TMP_WRITER_RE = re.compile(
+    r"^\.v\d{8,}\.(?P<host>[A-Za-z0-9_-]+)\.(?P<pid>\d+)\.[0-9a-f]+" + re.escape(_TMP_SUFFIX) + "$"
+)
+_STALE_TEMP_SECONDS = 3600.0
 
 PathLike = str | os.PathLike[str]
 SnapshotRef = PathLike | tuple[str, int]
@@ -334,8 +360,33 @@ def space_to_json(space: spaces.Space) -> dict[str, Any]:
     )
 
 
+def _space_dims(values: Any, what: str) -> tuple[int, ...]:
+    """A list of dimensions, each an int in ``[0, _MAX_SPACE_ELEMENTS]``, of bounded product."""
+    if not isinstance(values, list):
+        raise ValueError(f"{what} must be a list of integers")
+    dims = []
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{what} must hold integers, got {value!r}")
+        if not 0 <= value <= _MAX_SPACE_ELEMENTS:
+            raise ValueError(f"{what} entry {value} is out of [0, {_MAX_SPACE_ELEMENTS}]")
+        dims.append(value)
+    if math.prod(dims) > _MAX_SPACE_ELEMENTS:
+        raise ValueError(f"{what} {dims} has more than {_MAX_SPACE_ELEMENTS} elements")
+    return tuple(dims)
+
+
+def _space_int(value: Any, what: str, low: int, high: int) -> int:
+    """An integer space parameter in ``[low, high]``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{what} must be an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
 def space_from_json(data: Any) -> spaces.Space:
     """Rebuild a space described by :func:`space_to_json`.
+
+    Sizes are bounded (at most ``2**24`` elements) so that a hostile description costs nothing.
 
     :param data: the JSON description
     :return: the gymnasium space
@@ -345,21 +396,47 @@ def space_from_json(data: Any) -> spaces.Space:
         raise ValueError("a space description must be a JSON object")
     kind = data.get("type")
     if kind == "Box":
-        shape = tuple(int(n) for n in data["shape"])
-        dtype = np.dtype(str(data["dtype"]))
-        if dtype.kind not in "fiub":
-            raise ValueError(f"Box dtype {dtype} is not numeric")
+        shape = _space_dims(data["shape"], "Box shape")
+        if data["dtype"] not in _SPACE_DTYPES:
+            raise ValueError(f"Box dtype {data['dtype']!r} is not one of {sorted(_SPACE_DTYPES)}")
+        dtype = np.dtype(data["dtype"])
         low = _decode_floats(data["low"], shape, "Box low")
         high = _decode_floats(data["high"], shape, "Box high")
         return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), shape=shape, dtype=dtype)
     if kind == "Discrete":
-        return spaces.Discrete(int(data["n"]), start=int(data.get("start", 0)))
+        n = _space_int(data["n"], "Discrete n", 1, _MAX_SPACE_ELEMENTS)
+        start = _space_int(data.get("start", 0), "Discrete start", -(2**62), 2**62)
+        return spaces.Discrete(n, start=start)
     if kind == "MultiDiscrete":
-        return spaces.MultiDiscrete(np.asarray(data["nvec"], dtype=np.int64))
+        nvec = data["nvec"]
+        flat = nvec if isinstance(nvec, list) and all(isinstance(v, int) for v in nvec) else None
+        if flat is None:
+            raise ValueError("MultiDiscrete nvec must be a flat list of integers")
+        for value in _space_dims(flat, "MultiDiscrete nvec"):
+            if value < 1:
+                raise ValueError(f"MultiDiscrete nvec entries must be >= 1, got {value}")
+        if sum(flat) > _MAX_SPACE_ELEMENTS:
+            raise ValueError(f"MultiDiscrete nvec sums to more than {_MAX_SPACE_ELEMENTS}")
+        return spaces.MultiDiscrete(np.asarray(flat, dtype=np.int64))
     if kind == "MultiBinary":
         n = data["n"]
-        return spaces.MultiBinary([int(k) for k in n] if isinstance(n, list) else int(n))
+        if isinstance(n, list):
+            return spaces.MultiBinary(list(_space_dims(n, "MultiBinary n")))
+        return spaces.MultiBinary(_space_int(n, "MultiBinary n", 1, _MAX_SPACE_ELEMENTS))
     raise ValueError(f"unknown space type {kind!r}")
+
+
+def flat_size(space: spaces.Space) -> int:
+    """How many numbers SB3 feeds a network for one value of ``space`` (one-hot for discrete).
+
+    :param space: a ``Box``, ``Discrete``, ``MultiDiscrete`` or ``MultiBinary`` space
+    :return: the flattened size
+    """
+    if isinstance(space, spaces.Discrete):
+        return int(space.n)
+    if isinstance(space, spaces.MultiDiscrete):
+        return int(np.sum(space.nvec))
+    return math.prod(int(n) for n in (space.shape or ()))
 
 
 def _space_summary(space: spaces.Space | None) -> str:
@@ -522,32 +599,121 @@ def policy_kwargs_from_json(class_name: str, data: Any) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------------------------
 # Reading
+#
+# Everything read from a file is bounded before it is parsed or allocated, so one hostile file
+# costs little and always ends in a SnapshotError naming it: the file size is checked before the
+# safetensors header is read, the JSON is checked for nesting depth before ``json.loads`` and
+# parsed with integers, floats and constants bounded, and the declared policy is compared with
+# the tensors in the file before it is built.
 
 
-def _parse_header(blob: bytes, path: Path) -> dict[str, Any]:
-    """Parse the safetensors header of ``blob`` (the first bytes of the file, at least)."""
-    if len(blob) < 8:
-        raise SnapshotError(
-            f"snapshot {path}: file too short ({len(blob)} bytes) to be safetensors"
+def _refuse_constant(name: str) -> Any:
+    """``json.loads`` hook: refuse ``NaN``, ``Infinity`` and ``-Infinity``."""
+    raise ValueError(f"non-finite JSON number {name}")
+
+
+def _bounded_int(text: str) -> int:
+    """``json.loads`` hook: an integer that fits in int64 (bounds e.g. ``10**30``)."""
+    if len(text) > 20:
+        raise ValueError(f"integer {text[:24]}... is too large")
+    value = int(text)
+    if not -_MAX_INT <= value <= _MAX_INT:
+        raise ValueError(f"integer {value} is too large")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    """``json.loads`` hook: a finite float (``1e999`` overflows to infinity and is refused)."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"number {text[:24]} is not finite")
+    return value
+
+
+def _json_depth(text: str) -> int:
+    """The bracket nesting depth of a JSON text (brackets inside strings do not count)."""
+    stripped = _JSON_STRING_RE.sub('""', text)
+    codes = np.frombuffer(stripped.encode("utf-8", "surrogatepass"), dtype=np.uint8)
+    steps = np.isin(codes, _JSON_OPEN).astype(np.int64) - np.isin(codes, _JSON_CLOSE)
+    return int(np.cumsum(steps).max(initial=0))
+
+
+def _loads_bounded(text: Any, what: str) -> Any:
+    """Parse JSON metadata with its size, nesting and numbers bounded.
+
+    :param text: the JSON text
+    :param what: what it is, for error messages
+    :return: the parsed value
+    :raises ValueError: if the text is not a string, too big, too deep or holds a bad number
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"{what} is not a string")
+    if len(text) > _MAX_HEADER_BYTES:
+        raise ValueError(f"{what} is too large ({len(text)} characters)")
+    depth = _json_depth(text)
+    if depth > _MAX_JSON_DEPTH:
+        raise ValueError(f"{what} is nested {depth} deep (at most {_MAX_JSON_DEPTH})")
+    try:
+        return json.loads(
+            text,
+            parse_int=_bounded_int,
+            parse_float=_finite_float,
+            parse_constant=_refuse_constant,
         )
-    (header_len,) = struct.unpack("<Q", blob[:8])
-    if header_len == 0 or header_len > _MAX_HEADER_BYTES or 8 + header_len > len(blob):
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what} is not valid JSON ({exc})") from None
+
+
+@dataclass(frozen=True)
+class _Header:
+    """What a snapshot file declares, parsed once: the info, the raw record and tensor shapes."""
+
+    info: SnapshotInfo
+    record: dict[str, Any]
+    shapes: dict[str, tuple[int, ...]]
+    dtypes: dict[str, str]
+
+
+def _read_header(path: Path) -> _Header:
+    """Read and validate a snapshot's header without loading its tensors.
+
+    :param path: the snapshot file
+    :return: the parsed header
+    :raises SnapshotError: naming the file if it is unreadable, too big, corrupt or foreign
+    """
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as handle:
+            prefix = handle.read(8)
+    except OSError as exc:
+        raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
+    # the size is checked before anything is parsed: a sparse 1 TiB file costs one stat
+    if size > _MAX_FILE_BYTES:
+        raise SnapshotError(
+            f"snapshot {path}: file is {size} bytes, more than the {_MAX_FILE_BYTES} a snapshot "
+            "may have"
+        )
+    if len(prefix) < 8:
+        raise SnapshotError(f"snapshot {path}: file too short ({size} bytes) to be safetensors")
+    (header_len,) = struct.unpack("<Q", prefix)
+    if header_len == 0 or header_len > _MAX_HEADER_BYTES or 8 + header_len > size:
         raise SnapshotError(
             f"snapshot {path}: not a safetensors file or truncated "
-            f"(header length {header_len}, file has {len(blob)} bytes)"
+            f"(header length {header_len}, file has {size} bytes)"
         )
     try:
-        header = json.loads(blob[8 : 8 + header_len].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SnapshotError(f"snapshot {path}: corrupt safetensors header ({exc})") from exc
-    if not isinstance(header, dict):
-        raise SnapshotError(f"snapshot {path}: corrupt safetensors header (not an object)")
-    return header
-
-
-def _info_from_header(header: dict[str, Any], path: Path) -> SnapshotInfo:
-    """Validate the metadata of a parsed header and build the :class:`SnapshotInfo`."""
-    meta = header.get("__metadata__")
+        with safe_open(str(path), framework="pt") as handle:
+            meta = handle.metadata()
+            shapes: dict[str, tuple[int, ...]] = {}
+            dtypes: dict[str, str] = {}
+            for key in handle.keys():
+                tensor_slice = handle.get_slice(key)
+                shapes[key] = tuple(int(n) for n in tensor_slice.get_shape())
+                dtypes[key] = str(tensor_slice.get_dtype())
+    except Exception as exc:  # safetensors raises its own error types on corrupt data
+        raise SnapshotError(
+            f"snapshot {path}: not a safetensors file, corrupt or truncated ({_one_line(exc)})"
+        ) from exc
     if not isinstance(meta, dict):
         raise SnapshotError(f"snapshot {path}: no sb3_selfplay metadata in the safetensors header")
     if meta.get("format") != FORMAT:
@@ -560,30 +726,67 @@ def _info_from_header(header: dict[str, Any], path: Path) -> SnapshotInfo:
             f"snapshot {path}: unsupported format version {found_version!r} "
             f"(this sb3_selfplay reads version {FORMAT_VERSION})"
         )
+    if "snapshot" not in meta:
+        raise SnapshotError(f"snapshot {path}: missing or corrupt 'snapshot' metadata")
     try:
-        data = json.loads(meta["snapshot"])
-    except (KeyError, TypeError, json.JSONDecodeError) as exc:
-        raise SnapshotError(f"snapshot {path}: missing or corrupt 'snapshot' metadata") from exc
+        data = _loads_bounded(meta["snapshot"], "'snapshot' metadata")
+    except ValueError as exc:
+        raise SnapshotError(
+            f"snapshot {path}: missing or corrupt 'snapshot' metadata ({exc})"
+        ) from exc
     if not isinstance(data, dict):
         raise SnapshotError(f"snapshot {path}: 'snapshot' metadata is not a JSON object")
+    return _Header(info=_info_from_record(data, path), record=data, shapes=shapes, dtypes=dtypes)
+
+
+def _bounded_count(value: Any, what: str, low: int = 0, high: int = _MAX_INT) -> int:
+    """An integer field in ``[low, high]`` (bools and floats are refused)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{what} must be an integer, got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{what} must be in [{low}, {high}], got {value}")
+    return value
+
+
+def _finite_number(value: Any, what: str, low: float = -math.inf) -> float:
+    """A finite number field ``>= low`` (bools are refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{what} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number) or number < low:
+        raise ValueError(f"{what} must be a finite number >= {low}, got {value!r}")
+    return number
+
+
+def _info_from_record(data: dict[str, Any], path: Path) -> SnapshotInfo:
+    """Validate the parsed ``snapshot`` metadata and build the :class:`SnapshotInfo`."""
     class_name = data.get("policy_class")
-    if class_name not in POLICY_CLASSES:
+    if not isinstance(class_name, str) or class_name not in POLICY_CLASSES:
         raise SnapshotError(
             f"snapshot {path}: unknown policy class {class_name!r} "
             f"(allowed: {sorted(POLICY_CLASSES)})"
         )
     try:
         obs_rms = data["obs_rms"]
-        if obs_rms is not None and not isinstance(obs_rms, dict):
-            raise ValueError("obs_rms must be null or an object")
+        if obs_rms is not None:
+            if not isinstance(obs_rms, dict):
+                raise ValueError("obs_rms must be null or an object")
+            _finite_number(obs_rms["count"], "obs_rms.count", low=0.0)
+            if _finite_number(obs_rms["clip_obs"], "obs_rms.clip_obs", low=0.0) <= 0.0:
+                raise ValueError("obs_rms.clip_obs must be > 0")
+            if _finite_number(obs_rms["epsilon"], "obs_rms.epsilon", low=0.0) <= 0.0:
+                raise ValueError("obs_rms.epsilon must be > 0")
         policy_kwargs = data["policy_kwargs"]
         policy_kwargs_from_json(class_name, policy_kwargs)  # validate now, fail early
+        name = data["name"]
+        if not isinstance(name, str):
+            raise ValueError(f"name must be a string, got {type(name).__name__}")
         return SnapshotInfo(
             path=path,
-            name=str(data["name"]),
-            version=int(data["version"]),
-            timestep=int(data["timestep"]),
-            created=float(data["created"]),
+            name=name,
+            version=_bounded_count(data["version"], "version", low=1),
+            timestep=_bounded_count(data["timestep"], "timestep"),
+            created=_finite_number(data["created"], "created"),
             policy_class=class_name,
             policy_kwargs=policy_kwargs,
             observation_space=space_from_json(data["observation_space"]),
@@ -595,8 +798,8 @@ def _info_from_header(header: dict[str, Any], path: Path) -> SnapshotInfo:
         )
     except KeyError as exc:
         raise SnapshotError(f"snapshot {path}: missing metadata key {exc}") from exc
-    except (TypeError, ValueError) as exc:
-        raise SnapshotError(f"snapshot {path}: invalid metadata ({exc})") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise SnapshotError(f"snapshot {path}: invalid metadata ({_one_line(exc)})") from exc
 
 
 def _optional_str(value: Any, what: str) -> str | None:
@@ -610,50 +813,159 @@ def read_info(path: PathLike) -> SnapshotInfo:
 
     :param path: the snapshot file
     :return: the header information
-    :raises SnapshotError: if the file is missing, corrupt, truncated or foreign
+    :raises SnapshotError: if the file is missing, too big, corrupt, truncated or foreign
     """
-    path = Path(path)
+    return _read_header(Path(path)).info
+
+
+def _declared_parameter_bound(info: SnapshotInfo) -> int:
+    """An upper bound of the number of parameters the declared policy allocates.
+
+    It is computed from the header alone, before anything is built, so that a header declaring
+    huge layers is refused for the price of some arithmetic. It counts every layer the declared
+    architecture can build (both LSTMs, both features extractors), so it is at most about twice
+    the real count of a genuine file.
+
+    :param info: the header information
+    :return: the bound (a Python int: no overflow)
+    :raises ValueError: if the declared architecture cannot be read
+    """
+    kwargs = info.policy_kwargs
+    features = flat_size(info.observation_space)
+    actions = flat_size(info.action_space)
+    total = 0
+    if kwargs.get("features_extractor_class") == "ReLUEmbedding":
+        extractor_kwargs = kwargs.get("features_extractor_kwargs") or {}
+        if not isinstance(extractor_kwargs, dict):
+            raise ValueError("features_extractor_kwargs must be an object")
+        width = _bounded_count(
+            extractor_kwargs.get("features_dim", 128), "features_dim", 1, _MAX_WIDTH
+        )
+        total += 2 * (features + 1) * width
+        features = width
+    if info.recurrent:
+        hidden = _bounded_count(kwargs.get("lstm_hidden_size", 256), "lstm_hidden_size", 1,
+                                _MAX_WIDTH)
+        layers = _bounded_count(kwargs.get("n_lstm_layers", 1), "n_lstm_layers", 1, 64)
+        lstm = 4 * hidden * (features + hidden + 2) + (layers - 1) * 4 * hidden * (2 * hidden + 2)
+        total += 2 * lstm + (features + 1) * hidden
+        features = hidden
+    arch = kwargs.get("net_arch")
+    if arch is None:
+        arch = [64, 64]
+    if isinstance(arch, list):
+        pi, vf = arch, arch
+    elif isinstance(arch, dict) and set(arch) <= {"pi", "vf"}:
+        pi, vf = arch.get("pi", []), arch.get("vf", [])
+    else:
+        raise ValueError(f"net_arch must be a list or {{'pi': [...], 'vf': [...]}}, got {arch!r}")
+    last = {}
+    for branch, widths in (("pi", pi), ("vf", vf)):
+        if not isinstance(widths, list):
+            raise ValueError(f"net_arch {branch} must be a list of layer widths")
+        previous = features
+        for width in widths:
+            width = _bounded_count(width, f"net_arch {branch} width", 1, _MAX_WIDTH)
+            total += (previous + 1) * width
+            previous = width
+        last[branch] = previous
+    # action head, log-std (a matrix with gSDE) and value head
+    total += (last["pi"] + 1) * actions + actions * (last["pi"] + 1) + last["vf"] + 1
+    return total
+
+
+def _check_declared_tensors(header: _Header, path: Path) -> None:
+    """Refuse, before building anything, a header whose policy does not fit its own tensors."""
+    info = header.info
+    policy_elements = 0
+    for key, shape in header.shapes.items():
+        if key.startswith(_POLICY_PREFIX):
+            policy_elements += math.prod(shape)
+            if header.dtypes[key] not in _FLOAT_DTYPES:
+                raise SnapshotError(
+                    f"snapshot {path}: policy tensor {key} has dtype {header.dtypes[key]}, "
+                    "expected a floating-point type"
+                )
+    if not policy_elements:
+        raise SnapshotError(f"snapshot {path}: no policy tensors in the file")
     try:
-        with open(path, "rb") as handle:
-            prefix = handle.read(8)
-            if len(prefix) == 8:
-                (header_len,) = struct.unpack("<Q", prefix)
-                if 0 < header_len <= _MAX_HEADER_BYTES:
-                    prefix += handle.read(header_len)
-    except OSError as exc:
-        raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
-    return _info_from_header(_parse_header(prefix, path), path)
+        bound = _declared_parameter_bound(info)
+    except (TypeError, ValueError) as exc:
+        raise SnapshotError(
+            f"snapshot {path}: cannot rebuild {info.policy_class} ({_one_line(exc)})"
+        ) from exc
+    # a genuine file holds every parameter of its policy, so a policy much bigger than the
+    # file's tensors is a lie that would only cost memory and time to find out
+    if bound > _PARAMETER_SLACK * policy_elements + 4096:
+        raise SnapshotError(
+            f"snapshot {path}: the declared {info.policy_class} would have up to {bound} "
+            f"parameters but the file holds only {policy_elements} policy values"
+        )
+    if info.has_obs_stats:
+        expected = (
+            tuple(info.observation_space.shape)
+            if isinstance(info.observation_space, spaces.Box)
+            else None
+        )
+        for key in (_MEAN_KEY, _VAR_KEY):
+            if key not in header.shapes:
+                raise SnapshotError(f"snapshot {path}: missing observation statistics '{key}'")
+            if header.dtypes[key] not in _FLOAT_DTYPES:
+                raise SnapshotError(
+                    f"snapshot {path}: observation statistics {key} have dtype "
+                    f"{header.dtypes[key]}, expected a floating-point type"
+                )
+        if header.shapes[_MEAN_KEY] != header.shapes[_VAR_KEY] or (
+            "shape" in header.record["obs_rms"]
+            and list(header.shapes[_MEAN_KEY]) != header.record["obs_rms"]["shape"]
+        ):
+            raise SnapshotError(
+                f"snapshot {path}: observation statistics have inconsistent shapes "
+                f"(mean {header.shapes[_MEAN_KEY]}, var {header.shapes[_VAR_KEY]})"
+            )
+        if expected is not None and header.shapes[_MEAN_KEY] != expected:
+            raise SnapshotError(
+                f"snapshot {path}: observation statistics shape {header.shapes[_MEAN_KEY]} does "
+                f"not match the observation space shape {expected}"
+            )
+
+
+def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
+    """The file's tensors, each checked to hold finite values only."""
+    tensors: dict[str, torch.Tensor] = {}
+    try:
+        with safe_open(str(path), framework="pt") as handle:
+            for key in handle.keys():
+                tensors[key] = handle.get_tensor(key)
+    except Exception as exc:  # safetensors raises its own error types on corrupt data
+        raise SnapshotError(
+            f"snapshot {path}: corrupt or truncated tensor data ({_one_line(exc)})"
+        ) from exc
+    for key, tensor in tensors.items():
+        # a NaN weight would only show up as a NaN action, far from the file that caused it
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise SnapshotError(f"snapshot {path}: tensor {key} holds NaN or infinite values")
+    return tensors
 
 
 def _obs_stats_from(
-    data: dict[str, Any], tensors: dict[str, torch.Tensor], path: Path
+    record: dict[str, Any], tensors: dict[str, torch.Tensor], path: Path
 ) -> ObsStats | None:
-    """Build the :class:`ObsStats` from the metadata and tensors, or ``None``."""
-    obs_rms = data["obs_rms"]
+    """Build the :class:`ObsStats` from the (validated) metadata and tensors, or ``None``."""
+    obs_rms = record["obs_rms"]
     if obs_rms is None:
         return None
-    try:
-        mean = tensors[_MEAN_KEY].numpy().astype(np.float64)
-        var = tensors[_VAR_KEY].numpy().astype(np.float64)
-        stats = ObsStats(
-            mean=mean,
-            var=var,
-            count=float(obs_rms["count"]),
-            clip_obs=float(obs_rms["clip_obs"]),
-            epsilon=float(obs_rms["epsilon"]),
-        )
-    except KeyError as exc:
-        raise SnapshotError(f"snapshot {path}: missing observation statistics {exc}") from exc
-    except (TypeError, ValueError) as exc:
-        raise SnapshotError(f"snapshot {path}: invalid observation statistics ({exc})") from exc
-    if mean.shape != var.shape or (
-        "shape" in obs_rms and list(mean.shape) != list(obs_rms["shape"])
-    ):
-        raise SnapshotError(
-            f"snapshot {path}: observation statistics have inconsistent shapes "
-            f"(mean {mean.shape}, var {var.shape})"
-        )
-    return stats
+    mean = tensors[_MEAN_KEY].numpy().astype(np.float64)
+    var = tensors[_VAR_KEY].numpy().astype(np.float64)
+    if (var < 0).any():
+        raise SnapshotError(f"snapshot {path}: observation statistics have a negative variance")
+    return ObsStats(
+        mean=mean,
+        var=var,
+        count=float(obs_rms["count"]),
+        clip_obs=float(obs_rms["clip_obs"]),
+        epsilon=float(obs_rms["epsilon"]),
+    )
 
 
 def _one_line(exc: BaseException) -> str:
@@ -675,42 +987,29 @@ def load_snapshot(
     """Load a snapshot file and rebuild its policy on CPU in eval mode.
 
     Nothing in the file is executed: the header is JSON, the tensors are safetensors, and the
-    policy is built from allowlisted classes. The global torch RNG is left untouched.
+    policy is built from allowlisted classes. The global torch RNG is left untouched. Before
+    the policy is built, the file size, header, numbers and declared architecture are bounded
+    and checked against the tensors; every tensor and statistic must be finite.
 
     :param path: the snapshot file
     :param expected_observation_space: if given, the snapshot's observation space must match
     :param expected_action_space: if given, the snapshot's action space must match
     :return: the loaded snapshot
-    :raises SnapshotError: naming the file, if it is unreadable, corrupt, truncated, foreign,
-        not rebuildable, or its spaces do not match the expected ones
+    :raises SnapshotError: naming the file, if it is unreadable, too big, corrupt, truncated,
+        foreign, non-finite, not rebuildable, or its spaces do not match the expected ones
     """
     path = Path(path)
-    try:
-        blob = path.read_bytes()
-    except OSError as exc:
-        raise SnapshotError(f"snapshot {path}: cannot read ({exc})") from exc
-    header = _parse_header(blob, path)
-    info = _info_from_header(header, path)
+    header = _read_header(path)
+    info = header.info
     check_spaces(info, expected_observation_space, expected_action_space)
-    try:
-        tensors = _safetensors_load(blob)
-    except Exception as exc:  # safetensors raises its own error types on corrupt data
-        raise SnapshotError(f"snapshot {path}: corrupt or truncated tensor data ({exc})") from exc
-    data = json.loads(header["__metadata__"]["snapshot"])
-    obs_stats = _obs_stats_from(data, tensors, path)
-    if obs_stats is not None and isinstance(info.observation_space, spaces.Box):
-        if obs_stats.mean.shape != tuple(info.observation_space.shape):
-            raise SnapshotError(
-                f"snapshot {path}: observation statistics shape {obs_stats.mean.shape} does not "
-                f"match the observation space shape {info.observation_space.shape}"
-            )
+    _check_declared_tensors(header, path)
+    tensors = _load_tensors(path)
+    obs_stats = _obs_stats_from(header.record, tensors, path)
     state_dict = {
         key[len(_POLICY_PREFIX) :]: value
         for key, value in tensors.items()
         if key.startswith(_POLICY_PREFIX)
     }
-    if not state_dict:
-        raise SnapshotError(f"snapshot {path}: no policy tensors in the file")
     policy_cls = POLICY_CLASSES[info.policy_class]
     try:
         kwargs = policy_kwargs_from_json(info.policy_class, info.policy_kwargs)
@@ -740,7 +1039,6 @@ def load_snapshot(
         parameter.requires_grad_(False)
     return Snapshot(policy=policy, info=info, obs_stats=obs_stats)
 
-
 # --------------------------------------------------------------------------------------------
 # The store
 
@@ -753,6 +1051,22 @@ def _validate_name(name: str) -> str:
             "(not starting with '.' or '-', no path separators)"
         )
     return name
+
+
+def _host_tag() -> str:
+    """This host's name as it may appear in a temp file name (no dots: they separate fields)."""
+    return re.sub(r"[^A-Za-z0-9_-]", "-", socket.gethostname())[:64] or "host"
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether a process with this id runs on this host."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # it exists (another user's), or the id is odd: leave it to the age rule
+    return True
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -952,9 +1266,10 @@ class SnapshotStore:
         folder = self.root / name
         folder.mkdir(parents=True, exist_ok=True)
 
+        self.remove_stale_temp_files(name)
         auto = version is None
         next_version = (self.latest_version(name) or 0) + 1 if auto else int(version)
-        for _ in range(_AUTO_VERSION_TRIES if auto else 1):
+        while True:
             target = self.path(name, next_version)
             record["version"] = next_version
             metadata = {
@@ -968,13 +1283,11 @@ class SnapshotStore:
             except FileExistsError:
                 if not auto:
                     raise
-                next_version += 1  # a concurrent writer took this version
+                # a concurrent writer took this version; every failure means another version
+                # was published, so this loop ends
+                next_version = max(next_version, self.latest_version(name) or 0) + 1
                 continue
             return read_info(target)
-        raise FileExistsError(
-            f"could not find a free snapshot version for {name!r} in {folder} "
-            f"after {_AUTO_VERSION_TRIES} tries"
-        )
 
     def save_model(
         self,
@@ -1021,15 +1334,59 @@ class SnapshotStore:
             role=role,
         )
 
+    def remove_stale_temp_files(self, name: str = DEFAULT_NAME) -> list[Path]:
+        """Remove the temp files that killed writers left in ``name``'s folder.
+
+        A temp file is stale when its writer ran on this host and is dead, or when it is older
+        than an hour (a write takes seconds; this also covers writers on other hosts sharing
+        the store, and files from before writer ids were recorded in temp names).
+
+        :param name: policy name
+        :return: the files removed
+        """
+        folder = self.root / _validate_name(name)
+        if not folder.is_dir():
+            return []
+        removed = []
+        now = time.time()
+        host = _host_tag()
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                if not _TMP_RE.match(entry.name):
+                    continue
+                match = _TMP_WRITER_RE.match(entry.name)
+                try:
+                    old = now - entry.stat(follow_symlinks=False).st_mtime > _STALE_TEMP_SECONDS
+                except OSError:
+                    continue
+                dead = (
+                    match is not None
+                    and match.group("host") == host
+                    and not _pid_alive(int(match.group("pid")))
+                )
+                if old or dead:
+                    with contextlib.suppress(OSError):  # another cleaner may be first
+                        os.unlink(entry.path)
+                        removed.append(Path(entry.path))
+        return removed
+
     @staticmethod
     def _write_new(target: Path, blob: bytes) -> None:
-        """Atomically create ``target`` with ``blob``; raise ``FileExistsError`` if it exists."""
+        """Atomically create ``target`` with ``blob``; raise ``FileExistsError`` if it exists.
+
+        The bytes go to a temp file created like an ordinary file (mode 0666 less the umask, so
+        a shared store stays readable), are fsynced, then hard-linked to ``target``: one atomic
+        step that fails if ``target`` exists. There is no fallback to a rename, which would
+        overwrite a file published between a check and the rename.
+        """
         if target.exists():
             raise FileExistsError(
                 f"snapshot {target} already exists; snapshots are never overwritten"
             )
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp", dir=target.parent)
-        tmp = Path(tmp_name)
+        tmp = target.parent / (
+            f".{target.stem}.{_host_tag()}.{os.getpid()}.{secrets.token_hex(4)}{_TMP_SUFFIX}"
+        )
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         try:
             with os.fdopen(fd, "wb") as handle:
                 handle.write(blob)
@@ -1041,13 +1398,11 @@ class SnapshotStore:
                 raise FileExistsError(
                     f"snapshot {target} already exists; snapshots are never overwritten"
                 ) from None
-            except OSError:
-                # File systems without hard links: fall back to a checked rename.
-                if target.exists():
-                    raise FileExistsError(
-                        f"snapshot {target} already exists; snapshots are never overwritten"
-                    ) from None
-                os.replace(tmp, target)
+            except OSError as exc:
+                raise SnapshotError(
+                    f"cannot publish snapshot {target}: the file system refused a hard link "
+                    f"({exc}); a snapshot store needs a file system with hard links"
+                ) from exc
             _fsync_dir(target.parent)
         finally:
             with contextlib.suppress(FileNotFoundError):
