@@ -8,6 +8,7 @@ left to the caller (the single-agent view, or :class:`~sb3_selfplay.envs.paralle
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,6 +30,19 @@ _MAX_STATE_VALUE = 1e10
 #: BADQPOS, BADQVEL, BADQACC, consecutive in ``mjtWarning``
 _BAD_STATE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS),
                             int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+
+
+_mujoco_logger = logging.getLogger("sb3_selfplay.envs.mujoco")
+
+
+def _log_mujoco_warning(message: str) -> None:
+    """MuJoCo's warning handler: log the warning. MuJoCo's default prints it and appends it to
+    ``MUJOCO_LOG.TXT`` in the working directory, a file the user never asked for."""
+    _mujoco_logger.warning("MuJoCo: %s", message)
+
+
+if mujoco.get_mju_user_warning() is None:  # leave a handler the application installed alone
+    mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -167,6 +181,10 @@ class TwoPlayerGame:
     ]:
         """Advance both seats by one agent step.
 
+        Actions are clipped into the action bounds. A NaN or infinite action, or a simulation
+        that goes unstable, ends the episode as a draw with zero rewards, ``info["unstable"]``
+        ``True`` and ``info["end_reason"]`` saying why (zero observations are returned).
+
         :param actions: one action per seat.
         :return: ``(observations, terminated, truncated, infos)``; rewards are in the infos.
         """
@@ -182,6 +200,10 @@ class TwoPlayerGame:
                     f"{self.name}: action of seat {seat} ({self.roles[seat]}) must have shape "
                     f"{low.shape}, got {action.shape}"
                 )
+            if not np.isfinite(action).all():
+                # clipping keeps NaN, and MuJoCo would then step a broken state
+                self.steps += 1
+                return self._unstable(f"non-finite action of seat {seat} ({self.roles[seat]})")
             # maximum/minimum: np.clip's result without its Python overhead
             action = np.minimum(np.maximum(action, low), high)
             clipped.append(action)
@@ -270,10 +292,12 @@ class TwoPlayerGame:
         # quantities stay as mj_step left them, as in the simulator the agents were trained on.
         mujoco.mj_rnePostConstraint(self.model, self.data)
 
-    def _unstable(self) -> tuple[tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]]:
+    def _unstable(self, reason: str = "unstable simulation") -> tuple[
+        tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]
+    ]:
         infos = tuple(
             {"reward_dense": 0.0, "reward_sparse": 0.0, "outcome": "draw", "unstable": True,
-             "end_reason": "unstable simulation"} for _ in SEATS
+             "end_reason": reason} for _ in SEATS
         )
         observations = tuple(np.zeros(space.shape) for space in self.observation_spaces)
         return observations, True, False, infos  # type: ignore[return-value]

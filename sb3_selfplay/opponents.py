@@ -23,6 +23,7 @@ from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, snapshot_id
 __all__ = [
     "OPPONENT_KINDS",
     "FrozenPolicy",
+    "NonFiniteActionError",
     "Opponent",
     "OpponentCache",
     "PredictorOpponent",
@@ -47,6 +48,10 @@ class Opponent(Protocol):
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Map the seat's raw (unnormalized) single observation to an action."""
+
+
+class NonFiniteActionError(ValueError):
+    """An opponent produced a NaN or infinite action (its snapshot is unusable)."""
 
 
 class RandomOpponent:
@@ -210,6 +215,7 @@ class FrozenPolicy:
 
         :param observation: raw (unnormalized) observation of this seat
         :return: the action, shaped like the action space
+        :raises NonFiniteActionError: if the policy produces a NaN or infinite action
         """
         observation = np.asarray(observation)
         expected = tuple(self.observation_space.shape or ())
@@ -219,15 +225,22 @@ class FrozenPolicy:
                 f"match the snapshot's observation space shape {expected}"
             )
         obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
-        with torch.no_grad():
-            if self.recurrent:
-                distribution, self._state = self.policy.get_distribution(
-                    obs_tensor, self._state, self._episode_starts
-                )
-            else:
-                distribution = self.policy.get_distribution(obs_tensor)
-            actions = distribution.get_actions(deterministic=self.deterministic)
+        try:
+            with torch.no_grad():
+                if self.recurrent:
+                    distribution, self._state = self.policy.get_distribution(
+                        obs_tensor, self._state, self._episode_starts
+                    )
+                else:
+                    distribution = self.policy.get_distribution(obs_tensor)
+                actions = distribution.get_actions(deterministic=self.deterministic)
+        except ValueError as exc:  # torch's argument check refuses NaN distribution parameters
+            raise NonFiniteActionError(
+                f"FrozenPolicy {self.name}: non-finite action ({' '.join(str(exc).split())})"
+            ) from exc
         action = actions.cpu().numpy().reshape((-1, *(self.action_space.shape or ())))
+        if not np.isfinite(action).all():
+            raise NonFiniteActionError(f"FrozenPolicy {self.name}: non-finite action {action[0]}")
         if isinstance(self.action_space, spaces.Box):
             if self.policy.squash_output:
                 action = self.policy.unscale_action(action)

@@ -20,9 +20,11 @@ from gymnasium import spaces
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
 from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
 
-__all__ = ["OpponentSampler", "validate_delta"]
+__all__ = ["OpponentSampler", "validate_delta", "validate_pool"]
 
 _logger = logging.getLogger(__name__)
+
+_BAD_FILE_ERRORS = (SnapshotError, OSError, ValueError, RecursionError, OverflowError, MemoryError)
 
 
 def validate_delta(delta: float) -> float:
@@ -41,6 +43,45 @@ def validate_delta(delta: float) -> float:
             f"delta must be in [0, 1] (1 = latest snapshot only, 0 = whole history), got {delta!r}"
         )
     return value
+
+
+def validate_pool(names: Iterable[str] | None) -> list[str] | None:
+    """Check a pool restriction: ``None`` (every member) or a non-empty list of member names.
+
+    :param names: the member names
+    :return: them as a list, or ``None``
+    :raises TypeError: for a single string (``"main"`` would mean the members m, a, i, n)
+    :raises ValueError: for an empty list or an invalid name
+    """
+    if names is None:
+        return None
+    if isinstance(names, (str, bytes, os.PathLike)):
+        raise TypeError(f"pool must be a list of member names, got the string {names!r} "
+                        f"(did you mean [{names!r}]?)")
+    members = list(names)
+    for name in members:
+        if not isinstance(name, str):
+            raise TypeError(f"pool member names must be strings, got {name!r}")
+        SnapshotStore("").path(name, 1)  # validates the name
+    if not members:
+        raise ValueError("pool must not be empty (use None for every member)")
+    return members
+
+
+def _refuse_member_folder(root: Path) -> None:
+    """Refuse a member folder (``store/main``) given where a store root belongs: read as a
+    store it has no members, and the initial opponent would play the whole run."""
+    parent = SnapshotStore(root.parent)
+    try:
+        versions = parent.versions(root.name)
+    except ValueError:  # not a valid member name, so not a member folder
+        return
+    if versions:
+        raise ValueError(
+            f"{root} is the folder of one pool member ({len(versions)} snapshots), not a "
+            f"snapshot store: pass the store {root.parent} (and pool=[{root.name!r}] to play "
+            "only this member)"
+        )
 
 
 class OpponentSampler:
@@ -77,15 +118,15 @@ class OpponentSampler:
         seed: int | None = None,
     ) -> None:
         self.store = SnapshotStore(root)
+        _refuse_member_folder(self.store.root)
         self._delta = validate_delta(delta)
         self.observation_space = observation_space
         self.action_space = action_space
-        self.names = None if names is None else [str(name) for name in names]
-        if self.names is not None:
-            for name in self.names:
-                self.store.path(name, 1)  # validates the name
-            if not self.names:
-                raise ValueError("OpponentSampler: names must not be empty (use None for all)")
+        self.names = validate_pool(names)
+        if not isinstance(deterministic, (bool, np.bool_)):
+            raise TypeError(
+                f"OpponentSampler: deterministic must be a bool, got {deterministic!r}"
+            )
         self.deterministic = bool(deterministic)
         self.cache = OpponentCache(cache_size, observation_space, action_space)
         try:
@@ -102,6 +143,7 @@ class OpponentSampler:
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
         self._logged_empty = False
+        self._warned_missing = False
         self.last_opponent_name: str | None = None
         self.last_opponent_member: str | None = None
         self.last_opponent_version: int | None = None
@@ -164,6 +206,7 @@ class OpponentSampler:
         while True:
             pool = self.pool()
             if not pool:
+                self._warn_missing_members()
                 return self._initial()
             members = sorted(pool)
             member = members[int(rng.integers(len(members)))]
@@ -174,10 +217,15 @@ class OpponentSampler:
                 opponent = self.cache.get(
                     path, deterministic=self.deterministic, name=snapshot_id(member, version)
                 )
-            except SnapshotError as exc:
+            except _BAD_FILE_ERRORS as exc:
+                # the store turns every problem of a file into a SnapshotError; the others are
+                # caught too because one bad file must never end a long run
                 self._bad.add(str(path))
+                message = str(exc) if isinstance(exc, SnapshotError) else (
+                    f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+                )
                 warnings.warn(
-                    f"OpponentSampler: skipping unusable snapshot {path}: {exc}", stacklevel=2
+                    f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=2
                 )
                 continue
             self.last_opponent_name = opponent.name
@@ -186,6 +234,33 @@ class OpponentSampler:
             self.last_opponent_timestep = opponent.timestep
             self.last_opponent_path = path
             return opponent
+
+    def _warn_missing_members(self) -> None:
+        """Warn once when the store has snapshots but none of the requested members (a typo in
+        ``names`` would otherwise play the initial opponent for the whole run)."""
+        if self._warned_missing or self.names is None:
+            return
+        present = self.store.names()
+        if present and not set(self.names) & set(present):
+            self._warned_missing = True
+            warnings.warn(
+                f"OpponentSampler: none of the pool members {self.names} exists in {self.root} "
+                f"(it holds {present}); playing the initial opponent "
+                f"{self.initial_opponent.name!r} until one does",
+                stacklevel=3,
+            )
+
+    def retire(self, path: str | os.PathLike[str], reason: str) -> Opponent:
+        """Never draw the snapshot at ``path`` again, e.g. because it played a NaN action.
+
+        :param path: the snapshot file
+        :param reason: why, for the warning
+        :return: the initial opponent, to play on with
+        """
+        self._bad.add(str(Path(path)))
+        self.cache.clear()
+        warnings.warn(f"OpponentSampler: retiring snapshot {path}: {reason}", stacklevel=2)
+        return self._initial()
 
     def _initial(self) -> Opponent:
         """The initial opponent, logging the first time the store is found empty."""

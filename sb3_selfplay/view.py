@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,8 +17,8 @@ import gymnasium
 import numpy as np
 
 from .envs import GAMES, TwoPlayerGame
-from .opponents import Opponent, RandomOpponent, make_opponent
-from .sampling import OpponentSampler
+from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
+from .sampling import OpponentSampler, validate_pool
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 
@@ -51,6 +52,11 @@ class SelfPlayEnv(gymnasium.Env):
     Reward: ``alpha * reward_dense + (1 - alpha) * reward_sparse``. ``info`` holds the named
     dense terms, ``reward_dense``, ``reward_sparse``, ``alpha``, ``opponent`` (snapshot id or
     name), ``seat`` and, on the last step, ``outcome`` from the learner's side.
+
+    A NaN or infinite learner action ends the episode as an ``unstable`` draw
+    (``info["unstable"]`` is ``True``; see :meth:`~sb3_selfplay.envs.TwoPlayerGame.step`). A
+    frozen opponent that plays one is retired with a warning (never drawn again) and the
+    initial opponent plays on.
 
     :param game: game name (see :data:`sb3_selfplay.envs.GAMES`).
     :param opponent: ``"random"``, ``"zero"``, a snapshot directory (sampled every reset), a
@@ -95,7 +101,10 @@ class SelfPlayEnv(gymnasium.Env):
         self.set_alpha(alpha)
         self.delta = delta
         self.initial_opponent = initial_opponent
-        self.pool = pool
+        self.pool = validate_pool(pool)
+        if not isinstance(opponent_deterministic, (bool, np.bool_)):
+            raise TypeError("opponent_deterministic must be a bool, "
+                            f"got {opponent_deterministic!r}")
         self.opponent_deterministic = bool(opponent_deterministic)
         self.cache_size = int(cache_size)
         self._sampler: OpponentSampler | None = None
@@ -129,7 +138,7 @@ class SelfPlayEnv(gymnasium.Env):
                 raise ValueError(f"delta must be in [0, 1], got {delta}")
             self.delta = float(delta)
         if pool is not None:
-            self.pool = list(pool)
+            self.pool = validate_pool(pool)
         opp_seat = 1 - self.seat
         obs_space = self.game.observation_spaces[opp_seat]
         act_space = self.game.action_spaces[opp_seat]
@@ -173,7 +182,12 @@ class SelfPlayEnv(gymnasium.Env):
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, "
                              f"got {action.shape}")
-        opponent_action = self.opponent.act(self._opponent_obs)
+        try:
+            opponent_action = self.opponent.act(self._opponent_obs)
+        except NonFiniteActionError:
+            opponent_action = None
+        if opponent_action is None or not np.isfinite(opponent_action).all():
+            opponent_action = self._retire_opponent()
         actions = [action, opponent_action] if self.seat == 0 else [opponent_action, action]
         observations, terminated, truncated, infos = self.game.step(actions)
         info = dict(infos[self.seat])
@@ -191,6 +205,26 @@ class SelfPlayEnv(gymnasium.Env):
         self.game.close()
 
     # ------------------------------------------------------------------------ helpers
+    def _retire_opponent(self) -> np.ndarray:
+        """Replace an opponent that played a NaN or infinite action for good (with a warning)
+        by the initial opponent, which plays on in this episode; return its action."""
+        assert self.opponent is not None
+        snapshot = getattr(self.opponent, "snapshot", None)
+        reason = f"opponent {self.opponent.name} played a non-finite action"
+        if self._sampler is not None and snapshot is not None:
+            self.opponent = self._sampler.retire(snapshot.info.path, reason)
+        else:
+            warnings.warn(f"SelfPlayEnv: {reason}; the initial opponent "
+                          f"{self.initial_opponent!r} plays instead from now on", stacklevel=3)
+            opp_seat = 1 - self.seat
+            self.opponent = make_opponent(self.initial_opponent,
+                                          self.game.observation_spaces[opp_seat],
+                                          self.game.action_spaces[opp_seat])
+            if self._sampler is None:
+                self._fixed_opponent = self.opponent
+        self.opponent.reset()
+        return self.opponent.act(self._opponent_obs)
+
     def _resolve_seat(self, seat: int | str, role: str | None) -> int | str:
         roles = self.game.roles
         if role is not None:
