@@ -139,6 +139,26 @@ def _array_reconstruct() -> Any:
     return multiarray._reconstruct
 
 
+#: Size of the largest released parameter file (``sumo_humans``, 1,470,869 bytes): no array a
+#: genuine file holds can be bigger, so none is materialised beyond it.
+MAX_PARAMETER_BYTES = 1_470_869
+
+
+class _UncallableNdarray(np.ndarray):
+    """What the name ``numpy.ndarray`` resolves to in a parameter pickle.
+
+    A genuine file only passes the class to ``_reconstruct``; calling it (``ndarray(shape,
+    dtype, buffer, offset, strides)``) would build any view of a few bytes, e.g. a zero-stride
+    vector of 5e8 elements from a 66-byte file, so it is refused.
+    """
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> np.ndarray:
+        raise ReferenceFormatError(
+            "refused to call numpy.ndarray(...): a reference parameter file may only pickle an "
+            "array through numpy's _reconstruct"
+        )
+
+
 class _ArrayOnlyUnpickler(pickle.Unpickler):
     """An unpickler that resolves only the globals needed to rebuild a plain numpy array.
 
@@ -153,10 +173,21 @@ class _ArrayOnlyUnpickler(pickle.Unpickler):
         super().__init__(file, encoding="latin1")
         self._source = source
         reconstruct = _array_reconstruct()
+
+        def guarded_reconstruct(cls: Any, shape: Any, dtype: Any) -> np.ndarray:
+            # numpy pickles an array as _reconstruct(ndarray, (0,), b'b') followed by a
+            # __setstate__ that must carry every byte of the data, so this costs nothing
+            if cls is not _UncallableNdarray or tuple(shape) != (0,):
+                raise ReferenceFormatError(
+                    f"{source}: refused numpy._reconstruct({cls!r}, {shape!r}): only an empty "
+                    "ndarray is rebuilt before its data is set"
+                )
+            return reconstruct(np.ndarray, (0,), dtype)
+
         self._allowed: dict[tuple[str, str], Any] = {
-            ("numpy.core.multiarray", "_reconstruct"): reconstruct,
-            ("numpy._core.multiarray", "_reconstruct"): reconstruct,
-            ("numpy", "ndarray"): np.ndarray,
+            ("numpy.core.multiarray", "_reconstruct"): guarded_reconstruct,
+            ("numpy._core.multiarray", "_reconstruct"): guarded_reconstruct,
+            ("numpy", "ndarray"): _UncallableNdarray,
             ("numpy", "dtype"): np.dtype,
         }
 
@@ -192,16 +223,25 @@ def load_parameter_vector(path: str | os.PathLike[str]) -> np.ndarray:
     :return: the 1-D float32 vector (a fresh, writeable array).
     :raises FileNotFoundError: if ``path`` does not exist.
     :raises ReferenceFormatError: if the file refers to any other global, is not a valid pickle,
-        or does not hold a 1-D float32 numpy array.
+        does not hold a 1-D float32 numpy array, holds one larger than any released file
+        (:data:`MAX_PARAMETER_BYTES`) or holds NaN or infinite values.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(2, "reference parameter file not found", str(path))
+    size = path.stat().st_size
+    if size > 2 * MAX_PARAMETER_BYTES:
+        raise ReferenceFormatError(
+            f"{path}: {size} bytes is far larger than any released parameter file "
+            f"({MAX_PARAMETER_BYTES} bytes)"
+        )
     with path.open("rb") as handle:
         try:
             obj = _ArrayOnlyUnpickler(handle, str(path)).load()
-        except ReferenceFormatError:
-            raise
+        except ReferenceFormatError as exc:
+            if str(path) in str(exc):
+                raise
+            raise ReferenceFormatError(f"{path}: {exc}") from None
         except Exception as exc:  # any malformed pickle: EOF, bad opcode, bad array state...
             raise ReferenceFormatError(
                 f"{path}: not a readable parameter pickle ({type(exc).__name__}: {exc})"
@@ -218,7 +258,19 @@ def load_parameter_vector(path: str | os.PathLike[str]) -> np.ndarray:
         raise ReferenceFormatError(
             f"{path}: expected a 1-D parameter vector, found shape {obj.shape}"
         )
-    return np.array(obj, dtype=np.float32, copy=True)
+    # bounded whatever the strides say, before anything is copied
+    if obj.size * obj.itemsize > MAX_PARAMETER_BYTES:
+        raise ReferenceFormatError(
+            f"{path}: a parameter vector of {obj.size} values is larger than any released agent "
+            f"({MAX_PARAMETER_BYTES} bytes)"
+        )
+    vector = np.array(obj, dtype=np.float32, copy=True)
+    bad = int(np.count_nonzero(~np.isfinite(vector)))
+    if bad:
+        raise ReferenceFormatError(
+            f"{path}: the parameter vector holds {bad} NaN or infinite values of {vector.size}"
+        )
+    return vector
 
 
 # --------------------------------------------------------------------------------------------
