@@ -270,7 +270,7 @@ def test_setters_through_dummy_vec_env():
 
 
 def test_setters_through_subproc_vec_env():
-    venv = SubprocVecEnv([lambda: make("RunToGoalAnts-v0", opponent="random")
+    venv = SubprocVecEnv([lambda: make("RunToGoalAnts-v0", opponent="random", seat=0)
                           for _ in range(2)])
     try:
         venv.env_method("set_alpha", 0.0)
