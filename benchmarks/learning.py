@@ -1,0 +1,230 @@
+"""Learning benchmark: self-play from scratch with the default recipe, measured against fixed players.
+
+Trains one env id with :class:`~sb3_selfplay.trainer.SelfPlayTrainer` (the preset of
+``sb3_selfplay/presets.py`` unless overridden) for a wall-clock budget, keeping a copy of the
+learner at evenly spaced checkpoints (apart from the training store). Then every checkpoint plays
+``zero``, ``random`` and, when its file is present, the paper's released agent for the game, and
+the checkpoints play each other for an Elo fit. Writes, under ``--out``:
+
+* ``results.json``: every measurement (timesteps, wall time, RSS, win/draw/loss with 95% Wilson
+  intervals, Elo);
+* ``curves.png``: win rate against each fixed player over training, with intervals;
+* ``elo.png``: Elo of the checkpoints over training;
+* ``summary.md``: the table for ``docs/benchmarks.md``, with the machine and wall time.
+
+    python benchmarks/learning.py RunToGoalAnts-v0 --minutes 60 --out runs/bench/run-to-goal-ants
+    python benchmarks/learning.py SumoAnts-v0 --minutes 60 --out runs/bench/sumo-ants
+    python benchmarks/learning.py SumoAnts-v0 --evaluate-only --out runs/bench/sumo-ants
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import default_zoo, machine_description, markdown_table, today  # noqa: E402
+
+import sb3_selfplay  # noqa: E402,F401
+from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
+from sb3_selfplay.reference import load_reference_agent  # noqa: E402
+from sb3_selfplay.registration import ENV_IDS  # noqa: E402
+from sb3_selfplay.store import SnapshotStore  # noqa: E402
+from sb3_selfplay.trainer import SelfPlayTrainer  # noqa: E402
+
+#: the released agent each game is measured against: file name per seat it plays
+RELEASED = {
+    "run-to-goal-ants": {1: "agent-zoo_run-to-goal_ants_agent2_parameters-v1.pkl",
+                         0: "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl"},
+    "sumo-ants": {0: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
+                  1: "agent-zoo_sumo_ants_agent_parameters-v1.pkl"},
+}
+
+
+def _rss_mb() -> tuple[float, float]:
+    """(current, peak) resident memory of this process in MB."""
+    current = 0.0
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                current = float(line.split()[1]) / 1024
+    return current, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
+    """Train for ``args.minutes``; save ``args.checkpoints`` evenly spaced copies."""
+    overrides = json.loads(args.hyperparams) if args.hyperparams else {}
+    trainer = SelfPlayTrainer(args.env_id, out / "run", pool=args.pool, algo=args.algo,
+                              hyperparams=overrides, seed=args.seed, progress_bar=False)
+    member = trainer.members[0]
+    bench = SnapshotStore(out / "checkpoints")
+    rows: list[dict[str, Any]] = []
+    budget = args.minutes * 60.0
+    start = time.perf_counter()
+
+    def keep(k: int) -> None:
+        info = bench.save_model(member.model, name="learner", **member.tags())
+        current, peak = _rss_mb()
+        rows.append({"checkpoint": k, "timesteps": member.num_timesteps,
+                     "wall_s": round(time.perf_counter() - start, 1), "path": str(info.path),
+                     "snapshot_versions": len(trainer.store.versions(member.name)),
+                     "rss_mb": round(current, 1), "peak_rss_mb": round(peak, 1)})
+        print(f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {member.num_timesteps} steps, "
+              f"rss {current:.0f} MB", flush=True)
+        (out / "training.json").write_text(json.dumps(rows, indent=1))
+
+    keep(0)
+    chunk = 10  # rollouts per learn() call; each call ends with a checkpoint of the trainer
+    for k in range(1, args.checkpoints + 1):
+        deadline = budget * k / args.checkpoints
+        while time.perf_counter() - start < deadline:
+            target = member.num_timesteps + chunk * member.rollout_size
+            trainer.learn(target)
+        keep(k)
+    trainer.close()
+    return rows
+
+
+def _result(match: MatchResult) -> dict[str, Any]:
+    low, high = match.win_interval
+    return {"wins": match.wins, "draws": match.draws, "losses": match.losses, "n": match.n,
+            "win_rate": match.win_rate, "ci": [low, high]}
+
+
+def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Every checkpoint against zero, random, the released agent; Elo among checkpoints."""
+    game = ENV_IDS[args.env_id.split("/")[-1]].game
+    zoo = Path(args.zoo)
+    released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
+    have_released = bool(released) and all(p.is_file() for p in released.values())
+    half = max(1, args.games // 2)
+    for row in rows:
+        path = row["path"]
+        row["zero"] = _result(play_match(game, path, "zero", n_games=args.games, seed=1000))
+        row["random"] = _result(play_match(game, path, "random", n_games=args.games,
+                                           seed=2000))
+        if have_released:  # the released agents are seat-specific: the learner takes the other
+            total = MatchResult()
+            for seat in (0, 1):
+                ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
+                part = play_match(game, path, ref, n_games=half, seat_a=seat, seed=3000 + seat)
+                total.wins += part.wins
+                total.draws += part.draws
+                total.losses += part.losses
+            row["released"] = _result(total)
+        print(f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "
+              f"zero {row['zero']['win_rate']:.0%}, random {row['random']['win_rate']:.0%}"
+              + (f", released {row['released']['win_rate']:.0%}" if have_released else ""),
+              flush=True)
+    players = {f"c{row['checkpoint']}": row["path"] for row in rows}
+    cross = cross_play(game, players, n_games=args.elo_games, seed=4000)
+    ratings = cross.ratings()
+    for row in rows:
+        row["elo"] = ratings[f"c{row['checkpoint']}"]
+    return {"game": game, "released": {str(k): str(v) for k, v in released.items()}
+            if have_released else None, "rows": rows}
+
+
+def plot(out: Path, env_id: str, results: dict[str, Any]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = results["rows"]
+    steps = [row["timesteps"] for row in rows]
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    for key, label in (("zero", "vs zero"), ("random", "vs random"),
+                       ("released", "vs released agent")):
+        if key not in rows[0]:
+            continue
+        rates = [row[key]["win_rate"] for row in rows]
+        low = [row[key]["ci"][0] for row in rows]
+        high = [row[key]["ci"][1] for row in rows]
+        ax.plot(steps, rates, marker="o", label=label)
+        ax.fill_between(steps, low, high, alpha=0.15)
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("win rate (95% CI)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"{env_id}: self-play from scratch ({rows[-1]['wall_s'] / 60:.0f} min)")
+    ax.legend(loc="upper left")
+    fig.savefig(out / "curves.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
+    ax.plot(steps, [row["elo"] for row in rows], marker="o")
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("Elo (fit from cross-play)")
+    ax.set_title(f"{env_id}: checkpoints against each other")
+    fig.savefig(out / "elo.png", dpi=110)
+    plt.close(fig)
+
+
+def summary(out: Path, args: argparse.Namespace, results: dict[str, Any]) -> str:
+    rows = results["rows"]
+
+    def cell(row: dict[str, Any], key: str) -> str:
+        if key not in row:
+            return "-"
+        r = row[key]
+        return f"{r['wins']}/{r['draws']}/{r['losses']} ({r['win_rate']:.0%}, " \
+               f"{r['ci'][0]:.0%}-{r['ci'][1]:.0%})"
+
+    header = ["checkpoint", "timesteps", "wall (min)", "vs zero W/D/L", "vs random W/D/L",
+              "vs released W/D/L", "Elo", "RSS (MB)"]
+    table = [[row["checkpoint"], row["timesteps"], f"{row['wall_s'] / 60:.1f}",
+              cell(row, "zero"), cell(row, "random"), cell(row, "released"),
+              f"{row['elo']:.0f}", f"{row['rss_mb']:.0f}"] for row in rows]
+    text = (f"### {args.env_id}\n\n{today()}, {machine_description()}; "
+            f"{rows[-1]['wall_s'] / 60:.0f} minutes of training, {rows[-1]['timesteps']} "
+            f"timesteps; {args.games} games per fixed opponent per checkpoint, "
+            f"{args.elo_games} per checkpoint pair for Elo.\n\n"
+            + markdown_table(header, table) + "\n")
+    (out / "summary.md").write_text(text)
+    return text
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("env_id", help="e.g. RunToGoalAnts-v0")
+    parser.add_argument("--minutes", type=float, default=60.0, help="training wall time")
+    parser.add_argument("--checkpoints", type=int, default=8)
+    parser.add_argument("--games", type=int, default=40, help="games per fixed opponent")
+    parser.add_argument("--elo-games", type=int, default=10, help="games per checkpoint pair")
+    parser.add_argument("--pool", type=int, default=1)
+    parser.add_argument("--algo", default="ppo", choices=("ppo", "recurrentppo"))
+    parser.add_argument("--hyperparams", default=None,
+                        help='JSON overrides of the preset, e.g. \'{"learning_rate": 1e-3}\'')
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--zoo", default=str(default_zoo()),
+                        help="folder of the released agent-zoo files")
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--evaluate-only", action="store_true",
+                        help="re-measure the checkpoints of an earlier run in --out")
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.evaluate_only:
+        rows = json.loads((out / "training.json").read_text())
+    else:
+        if (out / "run").exists():
+            sys.exit(f"{out / 'run'} exists: choose a new --out or use --evaluate-only")
+        rows = train(args, out)
+    results = evaluate(args, out, rows)
+    results.update(env_id=args.env_id, machine=machine_description(), date=today(),
+                   pid=os.getpid(), args=vars(args))
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    plot(out, args.env_id, results)
+    print(summary(out, args, results))
+
+
+if __name__ == "__main__":
+    main()
