@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import copy
 import os
+import weakref
 from collections import OrderedDict
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -18,6 +20,7 @@ import torch
 from gymnasium import spaces
 
 from sb3_selfplay import store as _store
+from sb3_selfplay.numpy_policy import NumpyActor, extract_actor
 from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, snapshot_id
 
 __all__ = [
@@ -157,6 +160,13 @@ class FrozenPolicy:
     steps; :meth:`reset` zeroes it. Several ``FrozenPolicy`` objects may share one loaded
     snapshot (each has its own recurrent state); they must not be used from several threads.
 
+    The paper's MLP and LSTM policies (and any other policy
+    :func:`~sb3_selfplay.numpy_policy.extract_actor` covers) act through a numpy copy of the
+    actor, made once per loaded snapshot, instead of SB3's torch path (about 8x faster per
+    call); the actions are the same up to float32 rounding. Stochastic actions then draw their
+    Gaussian noise from :attr:`rng`. Other policies (gSDE, squashed, image inputs...) keep the
+    torch path; :attr:`lean` says which one runs.
+
     :param snapshot: a loaded :class:`~sb3_selfplay.store.Snapshot`
     :param deterministic: use the distribution's mode instead of sampling
     :param name: display name; default ``"<name>/v<version:08d>"``
@@ -173,8 +183,16 @@ class FrozenPolicy:
         self.observation_space = snapshot.observation_space
         self.action_space = snapshot.action_space
         self.recurrent = snapshot.recurrent
-        self._state: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._state: tuple[Any, Any] | None = None
         self._episode_starts = torch.zeros(1, dtype=torch.float32)
+        self._lean = _lean_forward(snapshot)
+        #: whether ``act`` runs the numpy copy of the actor (else SB3's torch path)
+        self.lean = self._lean is not None
+        #: noise source of stochastic lean actions; seeded from torch's global RNG, which
+        #: drew the noise of the torch path (SB3's ``set_random_seed`` seeds it)
+        self.rng: np.random.Generator | None = None
+        if self.lean and not self.deterministic:
+            self.rng = np.random.default_rng(int(torch.randint(2**62, (1,)).item()))
         self.reset()
 
     @property
@@ -189,6 +207,10 @@ class FrozenPolicy:
 
     def reset(self) -> None:
         """Zero the LSTM state (and resample gSDE noise) for a new episode."""
+        if self._lean is not None:
+            if self.recurrent:
+                self._state = self._lean.actor.initial_state()
+            return
         if self.recurrent:
             shape = self.policy.lstm_hidden_state_shape
             self._state = (torch.zeros(shape), torch.zeros(shape))
@@ -218,6 +240,20 @@ class FrozenPolicy:
                 f"FrozenPolicy {self.name}: observation shape {observation.shape} does not "
                 f"match the snapshot's observation space shape {expected}"
             )
+        lean = self._lean
+        if lean is not None:
+            if lean.mean is None:
+                x = observation.astype(np.float32)
+            else:  # exactly ObsStats.normalize, with the square root taken once
+                x = np.clip((observation - lean.mean) / lean.scale, -lean.clip, lean.clip)
+                x = x.astype(np.float32)
+            action, self._state = lean.actor.mean(x, self._state)
+            if not self.deterministic:
+                assert self.rng is not None
+                noise = self.rng.standard_normal(action.shape, dtype=np.float32)
+                action = action + lean.actor.std * noise
+            action = np.clip(action, lean.low, lean.high)
+            return action.reshape(lean.shape)
         obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
         with torch.no_grad():
             if self.recurrent:
@@ -234,6 +270,48 @@ class FrozenPolicy:
             else:
                 action = np.clip(action, self.action_space.low, self.action_space.high)
         return action[0]
+
+
+@dataclass(frozen=True)
+class _LeanForward:
+    """What the numpy path of :class:`FrozenPolicy` needs, built once per loaded snapshot."""
+
+    actor: NumpyActor
+    mean: np.ndarray | None
+    scale: np.ndarray | None  # sqrt(var + epsilon), as ObsStats.normalize computes it
+    clip: float
+    low: np.ndarray
+    high: np.ndarray
+    shape: tuple[int, ...]
+
+
+_LEAN: weakref.WeakKeyDictionary[torch.nn.Module, _LeanForward | None] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
+    """The numpy forward of a snapshot's actor (cached per loaded policy), or ``None`` when
+    the policy is of a kind :func:`~sb3_selfplay.numpy_policy.extract_actor` does not cover."""
+    policy = snapshot.policy
+    if policy in _LEAN:
+        return _LEAN[policy]
+    actor = extract_actor(policy)
+    lean = None
+    space = snapshot.action_space
+    if actor is not None and isinstance(space, spaces.Box):
+        stats = snapshot.obs_stats
+        lean = _LeanForward(
+            actor=actor,
+            mean=None if stats is None else stats.mean,
+            scale=None if stats is None else np.sqrt(stats.var + stats.epsilon),
+            clip=10.0 if stats is None else float(stats.clip_obs),
+            low=space.low,
+            high=space.high,
+            shape=tuple(space.shape),
+        )
+    _LEAN[policy] = lean
+    return lean
 
 
 class OpponentCache:
