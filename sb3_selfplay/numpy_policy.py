@@ -227,11 +227,10 @@ def extract_actor(policy: torch.nn.Module) -> NumpyActor | None:
         return None
     if policy.observation_space.dtype == np.uint8 and policy.normalize_images:
         return None  # images would need /255 preprocessing
-    extractor = (
-        policy.pi_features_extractor
-        if not policy.share_features_extractor
-        else (policy.features_extractor)
-    )
+    if policy.share_features_extractor:
+        extractor = policy.features_extractor
+    else:
+        extractor = policy.pi_features_extractor
     layers = _extractor(extractor)
     if layers is None:
         return None
