@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
@@ -23,6 +24,9 @@ from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
 __all__ = ["OpponentSampler", "validate_delta"]
 
 _logger = logging.getLogger(__name__)
+
+_RACY_NS = 2_000_000_000
+"""Listings taken within this many ns of their folder's mtime are redone at the next reset."""
 
 
 def validate_delta(delta: float) -> float:
@@ -101,6 +105,7 @@ class OpponentSampler:
             raise type(exc)(f"OpponentSampler: invalid initial_opponent: {exc}") from exc
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
+        self._listings: dict[Path, tuple[int, Any]] = {}
         self._logged_empty = False
         self.last_opponent_name: str | None = None
         self.last_opponent_member: str | None = None
@@ -132,17 +137,67 @@ class OpponentSampler:
 
         :return: member name -> versions, only members with at least one usable version
         """
-        members = self.store.names() if self.names is None else self.names
+        members = self._member_folders() if self.names is None else self.names
         pool = {}
         for member in members:
-            versions = [
-                version
-                for version in self.store.versions(member)
-                if str(self.store.path(member, version)) not in self._bad
-            ]
+            versions = self._listed_versions(member)
+            if self._bad:
+                versions = [
+                    version
+                    for version in versions
+                    if str(self.store.path(member, version)) not in self._bad
+                ]
             if versions:
-                pool[member] = versions
+                pool[member] = list(versions)
         return pool
+
+    def _listing(self, folder: Path, list_now: Any) -> Any:
+        """``list_now()`` for ``folder``, cached while the folder's mtime stays the same.
+
+        Adding or removing a file changes its folder's mtime, so snapshots written by any
+        process become visible at the next call. A listing taken less than
+        :data:`_RACY_NS` after the mtime it saw is not trusted (a write in the same
+        timestamp tick would not change the mtime again) and is redone next time.
+        """
+        try:
+            mtime = os.stat(folder).st_mtime_ns
+        except OSError:
+            self._listings.pop(folder, None)
+            return list_now()
+        cached = self._listings.get(folder)
+        if cached is not None and cached[0] == mtime:
+            return cached[1]
+        listed = list_now()
+        if time.time_ns() - mtime > _RACY_NS:
+            self._listings[folder] = (mtime, listed)
+        else:
+            self._listings.pop(folder, None)
+        return listed
+
+    def _listed_versions(self, member: str) -> list[int]:
+        """The member's versions on disk (see :meth:`_listing`)."""
+        return self._listing(self.store.root / member, lambda: self.store.versions(member))
+
+    def _member_folders(self) -> list[str]:
+        """Folders of the store that may hold snapshots, sorted (see :meth:`_listing`)."""
+
+        def list_now() -> list[str]:
+            root = self.store.root
+            if not root.is_dir():
+                return []
+            with os.scandir(root) as entries:
+                return sorted(
+                    e.name for e in entries if not e.name.startswith(".") and e.is_dir()
+                )
+
+        return [name for name in self._listing(self.store.root, list_now) if self._valid(name)]
+
+    def _valid(self, name: str) -> bool:
+        try:
+            self.store.path(name, 1)  # validates the name
+        except ValueError:
+            return False
+        return True
 
     def eligible_versions(self, versions: list[int]) -> list[int]:
         """The versions in ``[delta * v, v]`` where ``v`` is the newest.
