@@ -714,8 +714,16 @@ def load_snapshot(
     policy_cls = POLICY_CLASSES[info.policy_class]
     try:
         kwargs = policy_kwargs_from_json(info.policy_class, info.policy_kwargs)
+        # The weights are overwritten below: skip the orthogonal initialization (QR
+        # decompositions, the costliest part of a rebuild), keep the recorded setting.
         with torch.random.fork_rng(devices=[]):
-            policy = policy_cls(info.observation_space, info.action_space, _zero_schedule, **kwargs)
+            policy = policy_cls(
+                info.observation_space,
+                info.action_space,
+                _zero_schedule,
+                **{**kwargs, "ortho_init": False},
+            )
+        policy.ortho_init = kwargs.get("ortho_init", True)
         policy = policy.to("cpu")
     except (AssertionError, TypeError, ValueError, RuntimeError, KeyError) as exc:
         raise SnapshotError(
