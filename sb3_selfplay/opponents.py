@@ -365,11 +365,18 @@ class OpponentCache:
             self._entries.move_to_end(key)
             self.hits += 1
             return snapshot
-        snapshot = _store.load_snapshot(
-            path,
-            expected_observation_space=self.observation_space,
-            expected_action_space=self.action_space,
-        )
+        # One torch thread for the rebuild: in SubprocVecEnv workers, several processes on
+        # few cores each running torch's thread pool slow the whole machine down.
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            snapshot = _store.load_snapshot(
+                path,
+                expected_observation_space=self.observation_space,
+                expected_action_space=self.action_space,
+            )
+        finally:
+            torch.set_num_threads(threads)
         self.loads += 1
         self._entries[key] = snapshot
         while len(self._entries) > self.max_size:
