@@ -21,16 +21,12 @@ import time
 
 import mujoco
 import numpy as np
+from _common import machine_description, view_kwargs
 from sb3_selfplay.envs import GAMES
 
 from sb3_selfplay.view import SelfPlayEnv
 
 TARGET = 1.3
-
-
-def _game_kwargs(name: str) -> dict:
-    roles = GAMES[name][0].roles
-    return {} if roles == ("agent0", "agent1") else {"role": roles[0]}
 
 
 def bench_game(name: str, steps: int, blocks: int,
@@ -46,7 +42,7 @@ def bench_game(name: str, steps: int, blocks: int,
     # A long episode so that no reset falls inside a timed block; randomization 0 keeps every
     # episode the same.
     env = SelfPlayEnv(game=name, opponent="zero", randomization=0.0, max_steps=10**9,
-                      **_game_kwargs(name))
+                      **view_kwargs(name))
     game = env.game
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
@@ -101,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="timed blocks (each an episode segment from the same start)")
     parser.add_argument("--games", nargs="*", default=list(GAMES), choices=list(GAMES))
     args = parser.parse_args(argv)
+    print(f"machine: {machine_description()}")
     print(f"{'game':<20} {'view µs':>10} {'raw µs':>10} {'ratio':>7}  target <= {TARGET}")
     failed = 0
     for name in args.games:

@@ -48,8 +48,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import os
 import sys
 import time
 from collections import Counter
@@ -59,19 +57,24 @@ from pathlib import Path
 import matplotlib
 import mujoco
 import numpy as np
+from _common import (
+    DEFAULT_FALLEN_Z,
+    FALLEN_Z,
+    HUMANOID_GAMES,
+    REPO,
+    SURFACE_Z,
+    add_zoo_argument,
+    cached,
+    episode_seed,
+    run_tasks,
+)
 from sb3_selfplay.envs import make_game
 from sb3_selfplay.envs.bodies import BodyModel
-from tqdm import tqdm
 
 from sb3_selfplay.reference import load_reference_agent
 
-REPO = Path(__file__).resolve().parents[1]
-DEFAULT_ZOO = REPO.parent / "shared" / "reference" / "bansal-zoo"
-HUMANOID_GAMES = ("run-to-goal-humans", "you-shall-not-pass", "sumo-humans", "kick-and-defend")
 VARIANTS = ("spec", "modern", "cylinder", "ball", "hip")
 STANDING_Z = 1.0
-FALLEN_Z = {"sumo-humans": 0.5}  # the Sumo loss rule; elsewhere 0.8
-SURFACE_Z = {"sumo-humans": 0.5, "sumo-ants": 0.5}
 COLOURS = {"spec": "tab:blue", "modern": "tab:red", "cylinder": "tab:green", "ball": "tab:purple",
            "hip": "tab:orange"}
 
@@ -173,30 +176,20 @@ def apply_variant(game, variant: str) -> None:
 
 
 # -------------------------------------------------------------------------------- playing
-_CACHE: dict[tuple, object] = {}
-
-
 def _game(name: str, variant: str):
-    key = ("game", name, variant)
-    if key not in _CACHE:
+    def build():
         game = make_game(name, parallel=False)
         apply_variant(game, variant)
-        _CACHE[key] = game
-    return _CACHE[key]
+        return game
+
+    return cached(("game", name, variant), build)
 
 
 def _player(zoo: str, file: str | None, game: str, seat: int):
     if file is None:
         return None
-    key = ("agent", file, seat)
-    if key not in _CACHE:
-        _CACHE[key] = load_reference_agent(Path(zoo) / file, game, seat)
-    return _CACHE[key]
-
-
-def episode_seed(seed: int, episode: int) -> int:
-    """Reset seed of an episode (the same as ``benchmarks/reference_agents.py`` uses)."""
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+    return cached(("agent", file, seat),
+                  lambda: load_reference_agent(Path(zoo) / file, game, seat))
 
 
 @dataclass(frozen=True)
@@ -269,7 +262,7 @@ SETTLE_STEPS = 40
 def summarize(game: str, case: int, variant: str, results: list[dict]) -> dict:
     label, *files = CASES[game][case]
     seats = [seat for seat, f in enumerate(files) if f is not None]
-    fallen_z = FALLEN_Z.get(game, 0.8)
+    fallen_z = FALLEN_Z.get(game, DEFAULT_FALLEN_Z)
     row: dict = {"game": game, "case": label, "variant": variant, "episodes": len(results)}
     side = seats[0]
     outcomes = Counter(r["outcome"][side] for r in results)
@@ -326,7 +319,7 @@ def plot_game(game: str, variants: list[str], results: dict, figures: Path) -> P
     rows = int(np.ceil(len(cases) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False,
                              sharey=True)
-    fallen_z = FALLEN_Z.get(game, 0.8)
+    fallen_z = FALLEN_Z.get(game, DEFAULT_FALLEN_Z)
     for idx, (label, *files) in enumerate(cases):
         ax = axes[idx // cols][idx % cols]
         seats = [seat for seat, f in enumerate(files) if f is not None]
@@ -500,22 +493,7 @@ def ball_roll(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------- main
 def _run(tasks: list[Task], args: argparse.Namespace):
-    bar = tqdm(total=len(tasks), unit="ep", disable=args.no_progress, file=sys.stderr)
-    if args.jobs == 1:
-        stream = map(play, tasks)
-        pool = None
-    else:
-        pool = mp.get_context("spawn").Pool(args.jobs)
-        stream = pool.imap_unordered(play, tasks, chunksize=1)
-    try:
-        for item in stream:
-            bar.update()
-            yield item
-    finally:
-        bar.close()
-        if pool is not None:
-            pool.close()
-            pool.join()
+    return run_tasks(play, tasks, args.jobs, progress=not args.no_progress)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -525,8 +503,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         choices=list(HUMANOID_GAMES))
     parser.add_argument("--variants", nargs="+", default=["spec", "modern"], choices=VARIANTS)
     parser.add_argument("--episodes", type=int, default=5, help="episodes per case and variant")
-    parser.add_argument("--zoo", type=Path,
-                        default=Path(os.environ.get("SB3_SELFPLAY_BANSAL_ZOO", DEFAULT_ZOO)))
+    add_zoo_argument(parser)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--figures", type=Path, default=REPO / "docs" / "figures")

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import os
 import sys
 import time
 from collections import Counter
@@ -32,19 +30,20 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from _common import (
+    DEFAULT_FALLEN_Z,
+    FALLEN_Z,
+    HUMANOID_GAMES,
+    add_zoo_argument,
+    cached,
+    episode_seed,
+    run_tasks,
+    torso_height,
+)
 from sb3_selfplay.envs import GAMES, make_game
-from tqdm import tqdm
 
 from sb3_selfplay.reference import ZOO_FILES, load_reference_agent
 
-DEFAULT_ZOO = Path(__file__).resolve().parents[2] / "shared" / "reference" / "bansal-zoo"
-HUMANOID_GAMES = ("sumo-humans", "run-to-goal-humans", "you-shall-not-pass", "kick-and-defend")
-#: torso height (above the surface the agent stands on) below which a humanoid has fallen: the
-#: released code's "done" rule of the field games, and the Sumo loss rule (0.5 above the ring)
-FALLEN_Z = {"sumo-humans": 0.5}
-DEFAULT_FALLEN_Z = 0.8
-#: height of the surface under the agents (the Sumo ring's top, else the floor)
-SURFACE_Z = {"sumo-ants": 0.5, "sumo-humans": 0.5}
 BASELINES = ("zero", "random")
 
 
@@ -126,31 +125,12 @@ def build_pairings(games: list[str]) -> list[Pairing]:
 
 
 # -------------------------------------------------------------------------------- playing
-_CACHE: dict[str, object] = {}
-
-
 def _game(name: str):
-    key = "game:" + name
-    if key not in _CACHE:
-        _CACHE[key] = make_game(name, parallel=False)
-    return _CACHE[key]
+    return cached(("game", name), lambda: make_game(name, parallel=False))
 
 
 def _agent(zoo: Path, file: str, game: str, seat: int):
-    key = f"agent:{file}:{seat}"
-    if key not in _CACHE:
-        _CACHE[key] = load_reference_agent(zoo / file, game, seat)
-    return _CACHE[key]
-
-
-def episode_seed(seed: int, episode: int) -> int:
-    """Reset seed of episode ``episode``: the same for every pairing of a run."""
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
-
-
-def torso_height(game, seat: int) -> float:
-    """Torso height of ``seat`` above the surface it stands on."""
-    return game.agents[seat].torso_z(game.data) - SURFACE_Z.get(game.name, 0.0)
+    return cached(("agent", file, seat), lambda: load_reference_agent(zoo / file, game, seat))
 
 
 @dataclass
@@ -286,10 +266,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--games", nargs="+", default=list(GAMES), choices=list(GAMES),
                         help="games to play (default: all six)")
     parser.add_argument("--episodes", type=int, default=20, help="games per pairing")
-    parser.add_argument("--zoo", type=Path,
-                        default=Path(os.environ.get("SB3_SELFPLAY_BANSAL_ZOO", DEFAULT_ZOO)),
-                        help="folder holding the released parameter files "
-                             "(default: $SB3_SELFPLAY_BANSAL_ZOO or %(default)s)")
+    add_zoo_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="seed of the start states")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--out", type=Path, default=None, help="write all results as JSON")
@@ -316,23 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[Pairing, list[EpisodeResult | None]] = {
         p: [None] * args.episodes for p in pairings}
     start = time.perf_counter()
-    bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=args.no_progress,
-               file=sys.stderr)
-    if args.jobs == 1:
-        stream = map(play_episode, tasks)
-        pool = None
-    else:
-        pool = mp.get_context("spawn").Pool(args.jobs)
-        stream = pool.imap_unordered(play_episode, tasks, chunksize=1)
-    try:
-        for pairing, episode, result in stream:
-            results[pairing][episode] = result
-            bar.update()
-    finally:
-        bar.close()
-        if pool is not None:
-            pool.close()
-            pool.join()
+    for pairing, episode, result in run_tasks(play_episode, tasks, args.jobs,
+                                              progress=not args.no_progress):
+        results[pairing][episode] = result
     elapsed = time.perf_counter() - start
     summaries = [summarize(p, [r for r in results[p] if r is not None]) for p in pairings]
     print(f"# Released agents in our games: {args.episodes} episodes per pairing, seed "
