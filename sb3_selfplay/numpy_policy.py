@@ -159,6 +159,8 @@ class NumpyActor:
             if isinstance(layer, tuple):
                 x = x @ layer[0]
                 x += layer[1]
+            elif layer is np.tanh:
+                np.tanh(x, out=x)
             else:
                 x = layer(x)
         return x

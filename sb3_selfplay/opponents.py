@@ -185,6 +185,7 @@ class FrozenPolicy:
         self.recurrent = snapshot.recurrent
         self._state: tuple[Any, Any] | None = None
         self._episode_starts = torch.zeros(1, dtype=torch.float32)
+        self._obs_shape = tuple(self.observation_space.shape or ())
         self._lean = _lean_forward(snapshot)
         #: whether ``act`` runs the numpy copy of the actor (else SB3's torch path)
         self.lean = self._lean is not None
@@ -234,7 +235,7 @@ class FrozenPolicy:
         :return: the action, shaped like the action space
         """
         observation = np.asarray(observation)
-        expected = tuple(self.observation_space.shape or ())
+        expected = self._obs_shape
         if observation.shape != expected:
             raise ValueError(
                 f"FrozenPolicy {self.name}: observation shape {observation.shape} does not "
@@ -244,15 +245,20 @@ class FrozenPolicy:
         if lean is not None:
             if lean.mean is None:
                 x = observation.astype(np.float32)
-            else:  # exactly ObsStats.normalize, with the square root taken once
-                x = np.clip((observation - lean.mean) / lean.scale, -lean.clip, lean.clip)
+            else:  # the arithmetic of ObsStats.normalize, with the square root taken once
+                x = observation - lean.mean
+                x /= lean.scale
+                np.maximum(x, -lean.clip, out=x)  # np.clip, without its wrapper's overhead
+                np.minimum(x, lean.clip, out=x)
                 x = x.astype(np.float32)
             action, self._state = lean.actor.mean(x, self._state)
             if not self.deterministic:
                 assert self.rng is not None
                 noise = self.rng.standard_normal(action.shape, dtype=np.float32)
-                action = action + lean.actor.std * noise
-            action = np.clip(action, lean.low, lean.high)
+                noise *= lean.actor.std
+                action += noise
+            action = np.maximum(action, lean.low)  # np.clip(action, low, high) as SB3 does
+            np.minimum(action, lean.high, out=action)
             return action.reshape(lean.shape)
         obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
         with torch.no_grad():
