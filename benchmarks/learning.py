@@ -1,4 +1,4 @@
-"""Learning benchmark: self-play from scratch with the default recipe, measured against fixed players.
+"""Learning benchmark: self-play from scratch with the default recipe, against fixed players.
 
 Trains one env id with :class:`~sb3_selfplay.trainer.SelfPlayTrainer` (the preset of
 ``sb3_selfplay/presets.py`` unless overridden) for a wall-clock budget, keeping a copy of the
