@@ -102,7 +102,7 @@ class SnapshotCallback(BaseCallback):
         self.latest_version = info.version
         self.logger.record("selfplay/snapshot_version", info.version)
         if self.verbose:
-            print(f"saved snapshot {info.id} at {self.num_timesteps} timesteps")
+            print(f"saved snapshot {info.id} at {self.num_timesteps} timesteps", flush=True)
 
     def _on_training_start(self) -> None:
         # the game and role go into every snapshot, so samplers never seat it elsewhere

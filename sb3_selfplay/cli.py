@@ -266,7 +266,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     kwargs: dict[str, Any] = dict(
         env_id=args.env_id, run_dir=args.run_dir, pool=args.pool, algo=args.algo,
         hyperparams=overrides, seed=args.seed, resume=args.resume, max_steps=args.max_steps,
-        checkpoint_every=args.checkpoint_every, device=args.device)
+        checkpoint_every=args.checkpoint_every, device=args.device, verbose=args.verbose)
     try:
         if args.workers > 1:
             finals = train_in_workers(kwargs, args.timesteps, args.workers,
@@ -274,8 +274,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             game, run_max_steps = _run_game(Path(args.run_dir))
         else:
             trainer = SelfPlayTrainer(**kwargs, progress_bar=not args.no_progress_bar,
-                                      tensorboard_log=args.tensorboard_log,
-                                      verbose=args.verbose)
+                                      tensorboard_log=args.tensorboard_log)
             with trainer:
                 try:
                     trainer.learn(args.timesteps)

@@ -173,11 +173,12 @@ class Member:
     :param game_kwargs: game keyword arguments (e.g. ``max_steps``)
     :param device: torch device
     :param tensorboard_log: also log to TensorBoard in this folder
+    :param verbose: 1 prints every snapshot it saves
     """
 
     def __init__(self, spec: MemberSpec, run_dir: Path, algo: str, hyperparams: dict[str, Any],
                  seed: int, game_kwargs: dict[str, Any], device: str = "cpu",
-                 tensorboard_log: str | None = None) -> None:
+                 tensorboard_log: str | None = None, verbose: int = 0) -> None:
         from sb3_contrib import RecurrentPPO
         from stable_baselines3 import PPO
 
@@ -219,7 +220,7 @@ class Member:
             anneal_timesteps=int(hyperparams["anneal_timesteps"]),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
             delta=hyperparams["delta"], name=self.name, pool=list(spec.opponents),
-            set_opponents=False)
+            set_opponents=False, verbose=verbose)
         self.store = SnapshotStore(run_dir / STORE)
         self.rollouts_since_checkpoint = 0
 
@@ -422,7 +423,8 @@ class SelfPlayTrainer:
                 if spec.name not in wanted:
                     continue
                 member = Member(spec, self.run_dir, self.algo, self.hyperparams,
-                                config["seed"] + index, game_kwargs, device, tensorboard_log)
+                                config["seed"] + index, game_kwargs, device, tensorboard_log,
+                                verbose=self.verbose)
                 self.members.append(member)
                 if (resume or attach) and member.has_checkpoint():
                     member.load_checkpoint()
@@ -430,6 +432,8 @@ class SelfPlayTrainer:
                 raise TrainerError(f"--resume: no checkpoint in {self.run_dir / CHECKPOINTS}")
             for member in self.members:
                 member.save_initial_snapshot()
+                if not member.has_checkpoint():  # a crash from here on can be resumed
+                    member.save_checkpoint()
         except BaseException:
             self.close()
             raise
@@ -651,7 +655,7 @@ def _worker_main(index: int, names: list[str], options: dict[str, Any], timestep
     try:
         with SelfPlayTrainer(options["env_id"], options["run_dir"], attach=True, members=names,
                              checkpoint_every=options["checkpoint_every"],
-                             device=options["device"]) as trainer:
+                             device=options["device"], verbose=options["verbose"]) as trainer:
             trainer.learn(timesteps, on_progress=lambda done, _: queue.put(("progress", index,
                                                                               done)))
             trainer.save_finals()
@@ -675,7 +679,7 @@ def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: in
 
     :param trainer_kwargs: :class:`SelfPlayTrainer` keyword arguments (``env_id``,
         ``run_dir``, ``pool``, ``algo``, ``hyperparams``, ``seed``, ``resume``,
-        ``max_steps``, ``checkpoint_every``, ``device``)
+        ``max_steps``, ``checkpoint_every``, ``device``, ``verbose``)
     :param timesteps: target timesteps per member
     :param workers: number of processes (at most the number of members)
     :param progress_bar: show one bar over all members
@@ -700,7 +704,8 @@ def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: in
                            f"run, got {workers}")
     groups = [[s.name for s in specs[i::workers]] for i in range(workers)]
     options = {"env_id": env_id, "run_dir": str(run_dir), "device": kwargs.get("device", "cpu"),
-               "checkpoint_every": int(kwargs.get("checkpoint_every", 10))}
+               "checkpoint_every": int(kwargs.get("checkpoint_every", 10)),
+               "verbose": int(kwargs.get("verbose", 0))}
     ctx = mp.get_context("spawn")
     messages = ctx.Queue()
     processes = [ctx.Process(target=_worker_main, args=(i, group, options, timesteps, messages),

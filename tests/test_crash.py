@@ -1,0 +1,145 @@
+"""Crash tests: real ``sb3-selfplay train`` processes killed with SIGKILL, then resumed.
+
+The kills are driven by what the trainer prints (``--verbose 1`` prints every snapshot it
+saves), never by sleeping.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sb3_selfplay.callbacks import linear_schedule_value
+from sb3_selfplay.sampling import OpponentSampler
+from sb3_selfplay.store import SnapshotStore, load_snapshot
+
+N_ENVS, N_STEPS = 2, 32
+ROLLOUT = N_ENVS * N_STEPS
+ANNEAL = ROLLOUT * 16
+TIMESTEPS = ROLLOUT * 14
+
+
+def _command(run: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "sb3_selfplay.cli", "train", "SumoAnts-v0",
+            "--run-dir", str(run), "--timesteps", str(TIMESTEPS), "--n-envs", str(N_ENVS),
+            "--n-steps", str(N_STEPS), "--batch-size", "64", "--n-epochs", "1",
+            "--max-steps", "16", "--checkpoint-every", "2", "--anneal-timesteps", str(ANNEAL),
+            "--eval-games", "2", "--no-progress-bar", "--verbose", "1", *extra]
+
+
+def _start(run: Path, *extra: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(_command(run, *extra), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+
+
+def _kill_after_saves(process: subprocess.Popen, saves: int) -> list[str]:
+    """Read the trainer's output until it reports ``saves`` more snapshots, then SIGKILL it."""
+    lines, seen = [], 0
+    assert process.stdout is not None
+    for line in process.stdout:
+        lines.append(line)
+        seen += line.startswith("saved snapshot")
+        if seen >= saves:
+            process.send_signal(signal.SIGKILL)
+            break
+    process.wait(timeout=120)
+    assert process.returncode == -signal.SIGKILL, "".join(lines)
+    return lines
+
+
+def _check_store(run: Path) -> list[int]:
+    """Every snapshot the store lists loads; sampling sees nothing else."""
+    store = SnapshotStore(run / "store")
+    versions = store.versions("m0")
+    for version in versions:
+        load_snapshot(store.path("m0", version))  # raises for a partial file
+    import gymnasium
+
+    env = gymnasium.make("sb3_selfplay/SumoAnts-v0")
+    sampler = OpponentSampler(run / "store", observation_space=env.observation_space,
+                              action_space=env.action_space, game="sumo-ants")
+    assert sampler.pool() == {"m0": versions}
+    env.close()
+    return versions
+
+
+def test_sigkill_then_resume_finishes_the_run(tmp_path):
+    run = tmp_path / "run"
+    for saves in (1, 3, 4):  # kill early, then twice more while resuming
+        extra = ("--resume",) if (run / "run.json").exists() else ()
+        _kill_after_saves(_start(run, *extra), saves)
+        versions = _check_store(run)
+        assert versions == list(range(1, len(versions) + 1))
+        state = json.loads((run / "checkpoints" / "m0" / "state.json").read_text())
+        assert (run / "checkpoints" / "m0" / state["params"]).is_file()
+    before = _check_store(run)
+    done = subprocess.run(_command(run, "--resume"), capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    after = _check_store(run)
+    assert after[: len(before)] == before and after == list(range(1, len(after) + 1))
+    state = json.loads((run / "checkpoints" / "m0" / "state.json").read_text())
+    assert state["num_timesteps"] >= TIMESTEPS
+    assert "final snapshot of m0" in done.stdout
+    # alpha followed the schedule of the whole run, across every restart
+    rows = [json.loads(line) for line in
+            (run / "logs" / "m0" / "progress.jsonl").read_text().splitlines()]
+    alphas = [(r["step"], r["selfplay/alpha"]) for r in rows if "selfplay/alpha" in r]
+    assert alphas and alphas[-1][0] >= TIMESTEPS
+    for step, alpha in alphas:
+        assert alpha == pytest.approx(linear_schedule_value(1, 0, ANNEAL, step - ROLLOUT),
+                                      abs=1e-6), (step, alpha)
+
+
+def _worker_pids(parent: int) -> list[int]:
+    """The multiprocessing workers (spawned children running ``spawn_main``) of ``parent``."""
+    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+    pids = []
+    for pid in map(int, children):
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except FileNotFoundError:
+            continue
+        if b"spawn_main" in cmdline:
+            pids.append(pid)
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
+    run = tmp_path / "run"
+    process = _start(run, "--pool", "2", "--workers", "2")
+    lines, saves = [], 0
+    assert process.stdout is not None
+    for line in process.stdout:
+        lines.append(line)
+        saves += line.startswith("saved snapshot")
+        if saves >= 4:
+            workers = _worker_pids(process.pid)
+            assert len(workers) == 2, lines
+            os.kill(workers[0], signal.SIGKILL)
+            break
+    out, _ = process.communicate(timeout=180)  # never hangs on the dead worker's pipe
+    lines.append(out)
+    assert process.returncode == 2, "".join(lines)
+    error = [line for line in "".join(lines).splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and "died with exit code -9" in error[0], error
+    store = SnapshotStore(run / "store")
+    for name in ("m0", "m1"):
+        for version in store.versions(name):
+            load_snapshot(store.path(name, version))
+    # the surviving worker checkpointed on its way out; the run resumes
+    states = [json.loads((run / "checkpoints" / n / "state.json").read_text())
+              for n in ("m0", "m1")]
+    assert all(state["num_timesteps"] >= 0 for state in states)
+    done = subprocess.run(_command(run, "--resume", "--workers", "2"), capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "final snapshot of m1" in done.stdout
