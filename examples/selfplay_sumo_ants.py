@@ -1,111 +1,151 @@
 """Self-play on Sumo Ants with PPO, top to bottom.
 
-The learner plays frozen snapshots of its own past selves (opponent sampling with ``delta``),
-with the exploration reward annealed from 1 to 0. Prints the win rate against a random ant
-before and after training and saves a plot of the training outcomes.
+The learner plays frozen snapshots of its past selves (drawn with ``delta`` at every reset),
+seated at random so every snapshot can play either seat; the exploration reward is annealed
+from 1 to 0 while the world's randomization rises. The hyperparameters are the project's preset
+(``sb3_selfplay/presets.py``). Before and after training it measures, on copies kept apart from
+the training store:
 
-    python examples/selfplay_sumo_ants.py                         # about 4 minutes on 2 cores
-    python examples/selfplay_sumo_ants.py --quick                  # about a minute
+* the exploration (dense) reward per episode against a motionless ant, with a 95% interval:
+  what a few minutes of training can move;
+* the win rate against a random ant, with a 95% interval: what needs far more training.
+
+It prints both and saves ``<out>/training.png``.
+
+    python examples/selfplay_sumo_ants.py            # about 4 minutes on 2 cores
+    python examples/selfplay_sumo_ants.py --quick    # about a minute
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+import sb3_selfplay  # noqa: F401  (registers the envs)
+from sb3_selfplay.callbacks import SelfPlayCallback
+from sb3_selfplay.evaluate import play_match
+from sb3_selfplay.opponents import make_opponent
+from sb3_selfplay.presets import policy_kwargs, preset
+from sb3_selfplay.store import SnapshotStore
+from sb3_selfplay.view import SelfPlayEnv
 
 try:
     import matplotlib
-except ImportError:
-    raise SystemExit("this example plots with matplotlib, an extra of sb3-selfplay: "
-                     "pip install 'sb3-selfplay[examples]'") from None
+except ImportError:  # the plot is part of what this example shows
+    sys.exit("this example needs matplotlib: pip install -e '.[examples]'")
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize  # noqa: E402
+ENV_ID = "sb3_selfplay/SumoAnts-v0"
 
-import sb3_selfplay  # noqa: E402,F401  (registers the envs)
-from sb3_selfplay.callbacks import SelfPlayCallback  # noqa: E402
-from sb3_selfplay.evaluate import play_match  # noqa: E402
-from sb3_selfplay.policies import mlp_policy_kwargs  # noqa: E402
-from sb3_selfplay.store import SnapshotStore  # noqa: E402
+
+def dense_return(snapshot: Path, episodes: int, seed: int) -> tuple[float, float]:
+    """Mean exploration reward per episode of a snapshot against a motionless ant, and the
+    half-width of its 95% interval."""
+    env = SelfPlayEnv("sumo-ants", opponent="zero", seat="random", alpha=1.0)
+    player = make_opponent(str(snapshot), env.observation_space, env.action_space,
+                           deterministic=True)
+    totals = []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=seed + episode)
+        player.reset()
+        total, done = 0.0, False
+        while not done:
+            observation, _, terminated, truncated, info = env.step(player.act(observation))
+            total += info["reward_dense"]
+            done = terminated or truncated
+        totals.append(total)
+    env.close()
+    values = np.asarray(totals)
+    return float(values.mean()), float(1.96 * values.std(ddof=1) / np.sqrt(len(values)))
 
 
 def main() -> None:
-    torch.set_num_threads(1)  # small networks: threads only contend with the env workers
+    torch.set_num_threads(1)  # small networks: more threads only contend with the envs
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=60_000)
-    parser.add_argument("--n-envs", type=int, default=2)
-    parser.add_argument("--n-steps", type=int, default=1024, help="rollout length per env")
-    parser.add_argument("--delta", type=float, default=0.0, help="0 is best for Ant (paper)")
-    parser.add_argument("--eval-games", type=int, default=50)
+    parser.add_argument("--eval-games", type=int, default=40)
     parser.add_argument("--out", default="runs/sumo_ants")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="short run for a smoke test")
     args = parser.parse_args()
     if args.quick:
-        args.timesteps, args.n_steps, args.eval_games = 4096, 512, 10
-
+        args.timesteps, args.eval_games = 8192, 10
     out = Path(args.out)
-    snapshots = out / "snapshots"
-    if snapshots.exists():  # a fresh store: snapshots of an earlier run are other players
-        shutil.rmtree(snapshots)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists():  # a fresh run: snapshots of an earlier run are other players
+        shutil.rmtree(out)
+    snapshots, evaluation = out / "snapshots", SnapshotStore(out / "eval")
+    recipe = preset(ENV_ID, "ppo")
 
-    # 1. Environments: the learner's seat of Sumo Ants; opponents come from the snapshot store
-    #    once training starts (SelfPlayCallback points the envs at it).
-    venv = make_vec_env("sb3_selfplay/SumoAnts-v0", n_envs=args.n_envs, seed=args.seed,
-                        vec_env_cls=SubprocVecEnv if args.n_envs > 1 else None,
-                        env_kwargs={"delta": args.delta, "seat": "random"})
-    venv = VecNormalize(venv, norm_reward=True, clip_obs=10.0)
+    # 1. Environments: the learner's seat of Sumo Ants, drawn at random every episode;
+    #    opponents come from the snapshot store once training starts.
+    venv = make_vec_env(ENV_ID, n_envs=recipe["n_envs"], seed=args.seed, vec_env_cls=DummyVecEnv,
+                        env_kwargs={"delta": recipe["delta"], "seat": "random"})
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
+                        gamma=recipe["gamma"])
 
-    # 2. The paper's MLP policy (2 x 128, separate policy and value nets) on PPO.
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=6,
-                learning_rate=3e-4, gamma=0.995, gae_lambda=0.95, clip_range=0.2,
-                policy_kwargs=mlp_policy_kwargs(), seed=args.seed, verbose=0)
+    # 2. The paper's MLP (2 x 128, separate policy and value nets) on PPO, with the preset.
+    model = PPO("MlpPolicy", venv, n_steps=recipe["n_steps"], batch_size=recipe["batch_size"],
+                n_epochs=recipe["n_epochs"], learning_rate=recipe["learning_rate"],
+                gamma=recipe["gamma"], gae_lambda=recipe["gae_lambda"],
+                clip_range=recipe["clip_range"], ent_coef=recipe["ent_coef"],
+                policy_kwargs=policy_kwargs("ppo", recipe["width"]), seed=args.seed)
 
-    # 3. Self-play: snapshot every rollout, anneal alpha over the first 40% of training.
-    selfplay = SelfPlayCallback(str(snapshots), anneal_timesteps=int(0.4 * args.timesteps),
-                                delta=args.delta)
+    # 3. Self-play: a snapshot every rollout; a few minutes are far shorter than the preset's
+    #    annealing (1M steps), so alpha and the randomization curriculum run over 40% of them.
+    phase = int(0.4 * args.timesteps)
+    selfplay = SelfPlayCallback(str(snapshots), anneal_timesteps=phase,
+                                curriculum_timesteps=phase, delta=recipe["delta"])
 
-    store = SnapshotStore(snapshots)
-    before = store.save_model(model, vec_normalize=venv, name="eval")
-    result_before = play_match("sumo-ants", str(before.path), "random", n_games=args.eval_games,
-                               seed=10_000, progress=True)
-    print(f"before training, vs random ant: {result_before}")
+    # 4. Measure before training, on a copy kept apart from the training store.
+    tags = {"game": "sumo-ants", "role": None}
+    before = evaluation.save_model(model, vec_normalize=venv, name="learner", **tags).path
+    dense_before = dense_return(before, args.eval_games, seed=10_000)
+    wins_before = play_match("sumo-ants", str(before), "random", n_games=args.eval_games,
+                             seed=20_000, progress=True)
 
     model.learn(args.timesteps, callback=selfplay, progress_bar=True)
 
-    after = store.save_model(model, vec_normalize=venv, name="eval")
-    result_after = play_match("sumo-ants", str(after.path), "random", n_games=args.eval_games,
-                              seed=10_000, progress=True)
+    after = evaluation.save_model(model, vec_normalize=venv, name="learner", **tags).path
     venv.close()
-    print(f"after {args.timesteps} timesteps, vs random ant: {result_after}")
+    dense_after = dense_return(after, args.eval_games, seed=10_000)
+    wins_after = play_match("sumo-ants", str(after), "random", n_games=args.eval_games,
+                            seed=20_000, progress=True)
 
-    # 4. Plot what happened during training.
+    # 5. Plot: training outcomes against past selves, alpha, and the two measurements.
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (curve, bars) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained",
+                                      width_ratios=(2, 1))
     history = selfplay.outcomes.history
-    fig, ax = plt.subplots(figsize=(7, 4))
     if history:
         steps, wins, draws, losses = zip(*history, strict=True)
-        ax.plot(steps, wins, label="win rate vs past selves")
-        ax.plot(steps, draws, label="draw rate")
-        ax.plot(steps, losses, label="loss rate")
-    anneal = selfplay.annealing
-    ax.plot([0, anneal.timesteps, args.timesteps], [1, 0, 0], "k--", label="alpha")
-    ax.set_xlabel("timesteps")
-    ax.set_ylim(-0.05, 1.05)
-    ax.set_title(f"Sumo Ants self-play; vs random: {result_before.win_rate:.0%} -> "
-                 f"{result_after.win_rate:.0%}")
-    ax.legend()
-    fig.tight_layout()
+        curve.plot(steps, wins, label="win rate vs past selves")
+        curve.plot(steps, losses, label="loss rate vs past selves")
+    curve.plot([0, phase, args.timesteps], [1, 0, 0], "k--", label="alpha")
+    curve.set_xlabel("timesteps")
+    curve.set_ylim(-0.05, 1.05)
+    curve.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3, frameon=False)
+    curve.set_title("Sumo Ants self-play")
+    bars.bar(["before", "after"], [dense_before[0], dense_after[0]],
+             yerr=[dense_before[1], dense_after[1]], capsize=6, color=["grey", "tab:blue"])
+    bars.set_title("exploration reward / episode\nvs a motionless ant (95% CI)")
     plot = out / "training.png"
     fig.savefig(plot, dpi=100)
-    print(f"win rate vs random: before {result_before.win_rate:.1%}, "
-          f"after {result_after.win_rate:.1%}")
-    print(f"snapshots in {snapshots}, plot saved to {plot}")
+
+    print(f"exploration reward per episode vs a motionless ant: before "
+          f"{dense_before[0]:.0f} ± {dense_before[1]:.0f}, after {dense_after[0]:.0f} ± "
+          f"{dense_after[1]:.0f} ({args.eval_games} episodes, 95% CI)")
+    print(f"win rate vs a random ant: before {wins_before}")
+    print(f"                          after  {wins_after}")
+    print(f"snapshots in {snapshots}, evaluation copies in {out / 'eval'}, plot: {plot}")
 
 
 if __name__ == "__main__":
