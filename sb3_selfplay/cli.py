@@ -20,7 +20,10 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
+import shutil
 import sys
+import tempfile
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -101,6 +104,53 @@ def _unit_float(value: str) -> float:
     if not 0.0 <= number <= 1.0:
         raise argparse.ArgumentTypeError(f"must be in [0, 1], got {number}")
     return number
+
+
+def _positive_float(value: str) -> float:
+    """Parse a finite float > 0 (``--learning-rate``)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not math.isfinite(number) or number <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
+    return number
+
+
+def _discount(value: str) -> float:
+    """Parse a discount factor in (0, 1] (``--gamma``)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not 0.0 < number <= 1.0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {value}")
+    return number
+
+
+def _torch_device(value: str) -> str:
+    """Parse a torch device that exists here (``auto``, ``cpu``, ``cuda``, ``cuda:1``...).
+
+    CUDA devices are accepted without a GPU: SB3 then falls back to the CPU itself.
+    """
+    if value == "auto":
+        return value
+    import torch
+
+    try:
+        device = torch.device(value)
+    except RuntimeError:
+        raise argparse.ArgumentTypeError(
+            f"unknown torch device {value!r}; expected e.g. cpu, cuda, cuda:0 or auto"
+        ) from None
+    if device.type != "cuda":
+        try:
+            torch.empty(0, device=device)
+        except (RuntimeError, NotImplementedError):
+            raise argparse.ArgumentTypeError(
+                f"torch device {value!r} is not available on this machine"
+            ) from None
+    return value
 
 
 def _seat_a(value: str) -> int | str:
@@ -248,8 +298,47 @@ def _print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
               .rstrip())
 
 
+def _probe_writable_dir(directory: Path, option: str) -> None:
+    """Create ``directory`` (with parents) and check a file can be written in it.
+
+    :raises CLIError: naming the option and the reason
+    """
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        raise CLIError(f"{option}: cannot write in {str(directory)!r} "
+                       f"({exc.strerror or exc})") from None
+
+
+def _validate_train_args(args: argparse.Namespace) -> None:
+    """Checks of ``train``'s arguments that argparse types cannot make alone; run before any
+    work starts, so a bad value costs nothing (not a crash after hours of training).
+
+    :param args: the parsed ``train`` arguments
+    :raises CLIError: for the first bad value
+    """
+    rollout = args.n_steps * args.n_envs
+    if args.batch_size is not None and args.batch_size > rollout:
+        raise CLIError(f"--batch-size {args.batch_size} exceeds the rollout size "
+                       f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})")
+    if args.batch_size is None and rollout < 2:
+        raise CLIError("the rollout (--n-steps x --n-envs) must hold at least 2 steps")
+    snapshot_dir = Path(args.snapshot_dir)
+    if snapshot_dir.exists() and not snapshot_dir.is_dir():
+        raise CLIError(f"--snapshot-dir {str(snapshot_dir)!r} exists and is not a directory")
+    _probe_writable_dir(snapshot_dir, "--snapshot-dir")
+    if args.save:
+        save = Path(args.save)
+        if save.is_dir():
+            raise CLIError(f"--save {args.save!r} is a directory; give a file name")
+        _probe_writable_dir(save.parent, "--save")
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     """``train``: self-play PPO / RecurrentPPO on a registered id; saves a final snapshot."""
+    _validate_train_args(args)
     import torch
     from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO
@@ -260,6 +349,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from .callbacks import SelfPlayCallback
     from .policies import lstm_policy_kwargs, mlp_policy_kwargs
     from .store import SnapshotStore
+    from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
 
     if args.tensorboard_log and importlib.util.find_spec("tensorboard") is None:
         raise CLIError("--tensorboard-log needs the tensorboard package (pip install tensorboard)")
@@ -281,9 +371,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
                        f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})")
 
     torch.set_num_threads(max(1, int(args.torch_threads)))
+    report_dir = tempfile.mkdtemp(prefix="sb3-selfplay-workers-")
     venv = make_vec_env("sb3_selfplay:" + args.env_id, n_envs=args.n_envs, seed=args.seed,
                         vec_env_cls=SubprocVecEnv if args.n_envs > 1 else DummyVecEnv,
-                        env_kwargs=env_kwargs)
+                        env_kwargs=env_kwargs, wrapper_class=FailureRecorder,
+                        wrapper_kwargs={"directory": report_dir})
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=args.gamma)
     try:
         common = dict(n_steps=args.n_steps, batch_size=batch_size, n_epochs=args.n_epochs,
@@ -323,8 +415,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
             venv.save(str(stats))
             print(f"model saved to {save} (VecNormalize statistics: {stats})")
         print(f"final snapshot: {final.path}")
+    except WORKER_ERRORS as exc:  # a SubprocVecEnv worker died: name its cause, do not hang
+        raise CLIError(worker_failure_message(report_dir, exc)) from None
     finally:
-        venv.close()
+        close_vec_env(venv)
+        shutil.rmtree(report_dir, ignore_errors=True)
     return 0
 
 
@@ -371,6 +466,13 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
         raise CLIError(f"crossplay needs at least two players, got {len(args.players)}")
     if args.plot and Path(args.plot).parent != Path("") and not Path(args.plot).parent.is_dir():
         raise CLIError(f"--plot: directory {str(Path(args.plot).parent)!r} does not exist")
+    if args.plot and Path(args.plot).suffix:  # checked before any game is played
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        formats = FigureCanvasBase.get_supported_filetypes()
+        if Path(args.plot).suffix[1:].lower() not in formats:
+            raise CLIError(f"--plot: cannot save a {Path(args.plot).suffix!r} image; use one of "
+                           f"{', '.join('.' + name for name in sorted(formats))}")
     loaded = [_load_player(spec, args.game, None) for spec in args.players]
     names = _unique([_label(spec, player) for spec, player in zip(args.players, loaded,
                                                                     strict=True)])
@@ -443,12 +545,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="parallel envs (subprocesses when > 1); default 2")
     train.add_argument("--n-steps", type=_positive_int, default=2048,
                        help="rollout length per env; default 2048")
-    train.add_argument("--batch-size", type=_positive_int, default=None,
+    train.add_argument("--batch-size", type=_int_at_least(2), default=None,
                        help="minibatch size; default min(1024, n_steps * n_envs)")
     train.add_argument("--n-epochs", type=_positive_int, default=6,
                        help="epochs per update (paper: 6)")
-    train.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
-    train.add_argument("--gamma", type=float, default=0.995, help="discount (paper: 0.995)")
+    train.add_argument("--learning-rate", type=_positive_float, default=3e-4,
+                       help="default 3e-4")
+    train.add_argument("--gamma", type=_discount, default=0.995,
+                       help="discount in (0, 1] (paper: 0.995)")
     train.add_argument("--delta", type=_unit_float, default=0.5,
                        help="opponent sampling threshold in [0, 1]; default 0.5")
     train.add_argument("--seat", type=_learner_seat, default="random",
@@ -462,7 +566,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--max-steps", type=_positive_int, default=None,
                        help="episode length limit of the game (default: the game's own)")
     train.add_argument("--seed", type=_non_negative_int, default=0)
-    train.add_argument("--device", default="cpu", help="torch device; default cpu")
+    train.add_argument("--device", type=_torch_device, default="cpu",
+                       help="torch device; default cpu")
     train.add_argument("--torch-threads", type=_positive_int, default=1,
                        help="torch CPU threads (small networks: 1 is usually fastest)")
     train.add_argument("--tensorboard-log", default=None, metavar="DIR",
