@@ -33,7 +33,7 @@ from .envs import GAMES, TwoPlayerGame
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
-from .store import Snapshot, SnapshotError, load_snapshot, snapshot_id
+from .store import Snapshot, SnapshotError, load_snapshot
 from .view import ENV_IDS
 
 __all__ = ["CLIError", "build_parser", "main"]
@@ -228,7 +228,7 @@ def _load_player(spec: str, game: str, seat: int | None) -> Any:
 def _label(spec: str, player: Any) -> str:
     """A short display name of a player."""
     if isinstance(player, Snapshot):
-        return snapshot_id(player.name, player.version)
+        return player.info.id
     if spec.startswith(REF_PREFIX):
         return str(getattr(player, "name", "") or spec)
     return spec

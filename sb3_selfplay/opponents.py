@@ -18,7 +18,7 @@ import torch
 from gymnasium import spaces
 
 from sb3_selfplay import store as _store
-from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, snapshot_id
+from sb3_selfplay.store import Snapshot, SnapshotError, SnapshotInfo
 
 __all__ = [
     "OPPONENT_KINDS",
@@ -171,34 +171,25 @@ class FrozenPolicy:
         self, snapshot: Snapshot, deterministic: bool = False, name: str | None = None
     ) -> None:
         self.snapshot = snapshot
-        self.policy = snapshot.policy
         self.deterministic = bool(deterministic)
-        self.name = name or snapshot_id(snapshot.name, snapshot.version)
-        self.obs_stats: ObsStats | None = snapshot.obs_stats
-        self.observation_space = snapshot.observation_space
-        self.action_space = snapshot.action_space
-        self.recurrent = snapshot.recurrent
+        self.name = name or snapshot.info.id
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self._episode_starts = torch.zeros(1, dtype=torch.float32)
         self.reset()
 
     @property
-    def version(self) -> int:
-        """The snapshot version."""
-        return self.snapshot.version
-
-    @property
-    def timestep(self) -> int:
-        """The learner timestep when the snapshot was taken."""
-        return self.snapshot.timestep
+    def info(self) -> SnapshotInfo:
+        """The snapshot's header: ``name``, ``version``, ``timestep``, spaces, ``path``..."""
+        return self.snapshot.info
 
     def reset(self) -> None:
         """Zero the LSTM state (and resample gSDE noise) for a new episode."""
-        if self.recurrent:
-            shape = self.policy.lstm_hidden_state_shape
+        policy = self.snapshot.policy
+        if self.snapshot.info.recurrent:
+            shape = policy.lstm_hidden_state_shape
             self._state = (torch.zeros(shape), torch.zeros(shape))
-        if self.policy.use_sde:
-            self.policy.reset_noise(1)
+        if policy.use_sde:
+            policy.reset_noise(1)
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         """Normalize a raw observation with the snapshot's own statistics.
@@ -206,9 +197,9 @@ class FrozenPolicy:
         :param observation: raw observation
         :return: the normalized observation (unchanged when there are no statistics)
         """
-        if self.obs_stats is None:
+        if self.snapshot.obs_stats is None:
             return np.asarray(observation)
-        return self.obs_stats.normalize(np.asarray(observation))
+        return self.snapshot.obs_stats.normalize(np.asarray(observation))
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Act on a raw single observation.
@@ -217,35 +208,36 @@ class FrozenPolicy:
         :return: the action, shaped like the action space
         :raises NonFiniteActionError: if the policy produces a NaN or infinite action
         """
+        policy, info = self.snapshot.policy, self.snapshot.info
         observation = np.asarray(observation)
-        expected = tuple(self.observation_space.shape or ())
+        expected = tuple(info.observation_space.shape or ())
         if observation.shape != expected:
             raise ValueError(
                 f"FrozenPolicy {self.name}: observation shape {observation.shape} does not "
                 f"match the snapshot's observation space shape {expected}"
             )
-        obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
+        obs_tensor, _ = policy.obs_to_tensor(self.normalize(observation))
         try:
             with torch.no_grad():
-                if self.recurrent:
-                    distribution, self._state = self.policy.get_distribution(
+                if info.recurrent:
+                    distribution, self._state = policy.get_distribution(
                         obs_tensor, self._state, self._episode_starts
                     )
                 else:
-                    distribution = self.policy.get_distribution(obs_tensor)
+                    distribution = policy.get_distribution(obs_tensor)
                 actions = distribution.get_actions(deterministic=self.deterministic)
         except ValueError as exc:  # torch's argument check refuses NaN distribution parameters
             raise NonFiniteActionError(
                 f"FrozenPolicy {self.name}: non-finite action ({' '.join(str(exc).split())})"
             ) from exc
-        action = actions.cpu().numpy().reshape((-1, *(self.action_space.shape or ())))
+        action = actions.cpu().numpy().reshape((-1, *(info.action_space.shape or ())))
         if not np.isfinite(action).all():
             raise NonFiniteActionError(f"FrozenPolicy {self.name}: non-finite action {action[0]}")
-        if isinstance(self.action_space, spaces.Box):
-            if self.policy.squash_output:
-                action = self.policy.unscale_action(action)
+        if isinstance(info.action_space, spaces.Box):
+            if policy.squash_output:
+                action = policy.unscale_action(action)
             else:
-                action = np.clip(action, self.action_space.low, self.action_space.high)
+                action = np.clip(action, info.action_space.low, info.action_space.high)
         return action[0]
 
 

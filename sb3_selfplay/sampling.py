@@ -231,7 +231,7 @@ class OpponentSampler:
             self.last_opponent_name = opponent.name
             self.last_opponent_member = member
             self.last_opponent_version = version
-            self.last_opponent_timestep = opponent.timestep
+            self.last_opponent_timestep = opponent.info.timestep
             self.last_opponent_path = path
             return opponent
 

@@ -210,6 +210,9 @@ class SnapshotInfo:
 class Snapshot:
     """A loaded snapshot: the rebuilt policy (CPU, eval mode) and its statistics.
 
+    What the header says (``name``, ``version``, ``timestep``, spaces, ``path``...) is in
+    :attr:`info`.
+
     :param policy: the rebuilt SB3 policy
     :param info: the header information
     :param obs_stats: the learner's observation statistics at save time, or ``None``
@@ -218,41 +221,6 @@ class Snapshot:
     policy: ActorCriticPolicy
     info: SnapshotInfo
     obs_stats: ObsStats | None = field(default=None)
-
-    @property
-    def path(self) -> Path:
-        """The snapshot file."""
-        return self.info.path
-
-    @property
-    def name(self) -> str:
-        """The policy name recorded at save time."""
-        return self.info.name
-
-    @property
-    def version(self) -> int:
-        """The snapshot version."""
-        return self.info.version
-
-    @property
-    def timestep(self) -> int:
-        """The learner timestep at save time."""
-        return self.info.timestep
-
-    @property
-    def observation_space(self) -> spaces.Space:
-        """The policy's observation space."""
-        return self.info.observation_space
-
-    @property
-    def action_space(self) -> spaces.Space:
-        """The policy's action space."""
-        return self.info.action_space
-
-    @property
-    def recurrent(self) -> bool:
-        """Whether the policy is recurrent (an LSTM)."""
-        return self.info.recurrent
 
 
 def _space_summary(space: spaces.Space | None) -> str:

@@ -215,8 +215,8 @@ def test_train_writes_snapshots_and_final(trained):
     assert f"final snapshot: {final}" in out
     snapshot = load_snapshot(final)
     assert snapshot.info.policy_class == "ActorCriticPolicy"
-    assert snapshot.observation_space.shape == (122,)
-    assert snapshot.timestep == 256
+    assert snapshot.info.observation_space.shape == (122,)
+    assert snapshot.info.timestep == 256
     assert snapshot.obs_stats is not None
     assert (snapshots.parent / "model.zip").is_file()
     assert (snapshots.parent / "model_vecnormalize.pkl").is_file()

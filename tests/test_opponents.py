@@ -140,7 +140,7 @@ def test_frozen_mlp_matches_model_predict(mlp_model, tmp_path):
     vec_normalize = mlp_model.get_vec_normalize_env()
     info = SnapshotStore(tmp_path).save_model(mlp_model, timestep=99)
     frozen = FrozenPolicy(SnapshotStore(tmp_path).load(info.path), deterministic=True)
-    assert frozen.name == "main/v00000001" and frozen.timestep == 99
+    assert frozen.name == "main/v00000001" and frozen.info.timestep == 99
     assert isinstance(frozen, Opponent)
     frozen.reset()
     clipped = 0
@@ -278,7 +278,7 @@ def test_cache_hits_do_not_reload(mlp_model, tmp_path, counting_loads):
     paths = [store.save_model(mlp_model).path for _ in range(3)]
     cache = OpponentCache(max_size=2)
     first, second = cache.get(paths[0]), cache.get(paths[0])
-    assert first is not second and first.policy is second.policy
+    assert first is not second and first.snapshot.policy is second.snapshot.policy
     assert len(counting_loads) == 1 and cache.hits == 1
     cache.get(paths[1])
     cache.get(paths[0])  # refreshes paths[0]: paths[1] is now the oldest

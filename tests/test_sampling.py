@@ -95,7 +95,7 @@ def test_last_opponent_timestep_and_path(tmp_path):
     opponent = sampler.sample(np.random.default_rng(0))
     assert isinstance(opponent, FrozenPolicy)
     assert sampler.last_opponent_version == 3
-    assert sampler.last_opponent_timestep == 3000 == opponent.timestep
+    assert sampler.last_opponent_timestep == 3000 == opponent.info.timestep
     assert sampler.last_opponent_path == store.path("main", 3)
     assert sampler.last_opponent_name == "main/v00000003"
 

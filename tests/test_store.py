@@ -81,13 +81,13 @@ def test_round_trip(which, mlp_model, lstm_model, tmp_path):
     assert info.recurrent == (which == "lstm")
 
     snapshot = store.load(("main", 1))
-    assert snapshot.version == 1 and snapshot.name == "main"
-    assert snapshot.timestep == model.num_timesteps
-    assert snapshot.path == info.path
+    assert snapshot.info.version == 1 and snapshot.info.name == "main"
+    assert snapshot.info.timestep == model.num_timesteps
+    assert snapshot.info.path == info.path
     assert type(snapshot.policy) is type(model.policy)
     assert not snapshot.policy.training
-    assert snapshot.observation_space == model.observation_space
-    assert snapshot.action_space == model.action_space
+    assert snapshot.info.observation_space == model.observation_space
+    assert snapshot.info.action_space == model.action_space
 
     source = model.policy.state_dict()
     loaded = snapshot.policy.state_dict()
