@@ -21,6 +21,7 @@ own copy. The module is self-contained: it imports nothing from ``sb3_selfplay``
 
 from __future__ import annotations
 
+import abc
 import os
 import pickle
 from collections.abc import Sequence
@@ -30,8 +31,7 @@ from typing import Any, ClassVar, Literal, NamedTuple
 import numpy as np
 
 __all__ = [
-    "LSTM_UNITS",
-    "MLP_UNITS",
+    "MAX_PARAMETER_BYTES",
     "REFERENCE_GAMES",
     "ZOO_FILES",
     "ReferenceFormatError",
@@ -39,15 +39,8 @@ __all__ = [
     "ReferenceLSTMPolicy",
     "ReferenceMLPPolicy",
     "ReferencePolicy",
-    "decode_lstm",
-    "decode_mlp",
-    "decode_parameters",
-    "expected_length",
     "load_parameter_vector",
     "load_reference_agent",
-    "lstm_cell_step",
-    "lstm_layout",
-    "mlp_layout",
 ]
 
 #: Hidden width of the released MLP policies (the paper says 128; the files say 64).
@@ -454,23 +447,6 @@ def decode_lstm(
     return decode_parameters(vector, "lstm", obs_dim, act_dim, source)
 
 
-def _fitting_layouts(length: int) -> list[tuple[str, int, int]]:
-    """Layouts of the known action sizes that a vector of this length fits.
-
-    :param length: vector length.
-    :return: ``(architecture, obs_dim, act_dim)`` triples with a positive integer obs dim.
-    """
-    fits = []
-    for architecture in _LAYOUTS:
-        for act_dim in sorted({g.act_dim for g in REFERENCE_GAMES.values()}):
-            base = expected_length(architecture, 0, act_dim)
-            per_obs = expected_length(architecture, 1, act_dim) - base
-            rest = length - base
-            if rest > 0 and rest % per_obs == 0:
-                fits.append((architecture, rest // per_obs, act_dim))
-    return fits
-
-
 # --------------------------------------------------------------------------------------------
 # Players
 # --------------------------------------------------------------------------------------------
@@ -521,7 +497,7 @@ def lstm_cell_step(
     return h_new, c_new
 
 
-class ReferencePolicy:
+class ReferencePolicy(abc.ABC):
     """Common part of the released players: filter, clipping, SB3-style ``predict``.
 
     The forward pass is numpy-only and runs in float64; actions are returned as float32.
@@ -613,7 +589,7 @@ class ReferencePolicy:
         bound = self.action_bound
         return spaces.Box(-bound, bound, (self.action_dim,), np.float32)
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027  (a default, not abstract: the MLP keeps no state)
         """Forget any recurrent state kept by :meth:`act` (no-op for the MLP)."""
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
@@ -655,14 +631,15 @@ class ReferencePolicy:
         """
         return np.clip(mean, -self.action_bound, self.action_bound).astype(np.float32)
 
+    @abc.abstractmethod
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action (Gaussian mean, clipped) for one raw observation.
 
         :param obs: raw (unnormalized) observation, shape ``(D,)``.
         :return: action, float32, shape ``(A,)``.
         """
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def predict(
         self,
         observation: np.ndarray,
@@ -679,15 +656,14 @@ class ReferencePolicy:
             is accepted for SB3 compatibility and a stochastic request is refused.
         :return: ``(action, state)``; action has shape ``(A,)`` or ``(n, A)``.
         """
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def value(self, obs: np.ndarray) -> np.ndarray:
         """Value estimate (denormalized with the returns filter) for raw observation(s).
 
         :param obs: raw observation(s).
         :return: value(s).
         """
-        raise NotImplementedError
 
 
 def _refuse_stochastic(deterministic: bool) -> None:
@@ -947,18 +923,16 @@ def load_reference_agent(
     vector = load_parameter_vector(path)
     wanted = expected_length(spec.architecture, spec.obs_dim, spec.act_dim)
     if vector.size != wanted:
-        fits = _fitting_layouts(vector.size)
-        if fits:
-            found = "; ".join(f"{a} with obs dim {d}, act dim {k}" for a, d, k in fits)
-            games = [
-                name
-                for name, g in REFERENCE_GAMES.items()
-                if (g.architecture, g.obs_dim, g.act_dim) in fits
-            ]
-            hint = f" (a file for {', '.join(games)}?)" if games else ""
-            detail = f"it fits: {found}{hint}"
+        # the length names the released agents the file could be for
+        sizes = [
+            f"{name} ({g.architecture}, obs dim {g.obs_dim}, act dim {g.act_dim})"
+            for name, g in REFERENCE_GAMES.items()
+            if expected_length(g.architecture, g.obs_dim, g.act_dim) == vector.size
+        ]
+        if sizes:
+            detail = f"it is the size of an agent for {'; '.join(sizes)}"
         else:
-            detail = "it fits no known layout (truncated or not a released agent?)"
+            detail = "it is the size of no released agent (truncated or not a released agent?)"
         raise ReferenceFormatError(
             f"{path}: does not match game {game!r}: expected a {spec.architecture} agent with "
             f"obs dim {spec.obs_dim} and act dim {spec.act_dim} ({wanted} floats), found "

@@ -88,3 +88,14 @@ def test_genuine_vector_still_loads(tmp_path):
     loaded = load_parameter_vector(_write(tmp_path, "ok.pkl", vector))
     np.testing.assert_array_equal(loaded, vector)
     assert loaded.flags.writeable and loaded.dtype == np.float32
+
+
+def test_reference_policy_is_an_abstract_base():
+    from sb3_selfplay import reference
+
+    with pytest.raises(TypeError, match="abstract"):
+        reference.ReferencePolicy({}, 1, 1, 1.0)
+    assert {"load_reference_agent", "ReferenceFormatError", "REFERENCE_GAMES"} <= set(
+        reference.__all__
+    )
+    assert len(reference.__all__) == 10  # what users need; layouts and decoders stay internal
