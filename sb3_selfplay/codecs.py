@@ -4,8 +4,9 @@ Both directions are strict. Encoding refuses what JSON cannot hold faithfully (a
 the allowlists, a non-finite kwarg, an unsupported space) with an :class:`EncodingError`.
 Decoding never instantiates anything but allowlisted classes and bounds every size it reads
 (at most ``2**24`` elements per space), so a hostile description costs nothing; it raises
-``ValueError``. Non-finite Box bounds are encoded as the strings ``"inf"``, ``"-inf"`` and
-``"nan"`` (strict JSON has no such numbers).
+``ValueError``. Box bounds can be left out of the JSON and kept as arrays (the snapshot format
+stores them as tensors); inside JSON, non-finite bounds are the strings ``"inf"``, ``"-inf"``
+and ``"nan"`` (strict JSON has no such numbers).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ __all__ = [
     "FEATURES_EXTRACTORS",
     "POLICY_CLASSES",
     "EncodingError",
+    "box_bounds",
     "flat_size",
     "json_value",
     "policy_class_name",
@@ -131,21 +133,25 @@ def _decode_floats(values: Any, shape: tuple[int, ...], what: str) -> np.ndarray
     return array.reshape(shape)
 
 
-def space_to_json(space: spaces.Space) -> dict[str, Any]:
+def space_to_json(space: spaces.Space, bounds: bool = True) -> dict[str, Any]:
     """Describe a gymnasium space in JSON.
 
     :param space: a ``Box``, ``Discrete``, ``MultiDiscrete`` or ``MultiBinary`` space
+    :param bounds: include a Box's ``low`` and ``high`` (non-finite values as strings); leave
+        them out when they are stored elsewhere (see :func:`box_bounds`)
     :return: a JSON-serializable dict
     :raises EncodingError: for other space types
     """
     if isinstance(space, spaces.Box):
-        return {
+        data: dict[str, Any] = {
             "type": "Box",
             "shape": [int(n) for n in space.shape],
             "dtype": np.dtype(space.dtype).name,
-            "low": _encode_floats(space.low),
-            "high": _encode_floats(space.high),
         }
+        if bounds:
+            data["low"] = _encode_floats(space.low)
+            data["high"] = _encode_floats(space.high)
+        return data
     if isinstance(space, spaces.Discrete):
         return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
     if isinstance(space, spaces.MultiDiscrete):
@@ -181,12 +187,25 @@ def _space_int(value: Any, what: str, low: int, high: int) -> int:
     return value
 
 
-def space_from_json(data: Any) -> spaces.Space:
+def box_bounds(space: spaces.Box) -> tuple[np.ndarray, np.ndarray]:
+    """A Box's bounds as float64 arrays (what :func:`space_from_json` takes as ``bounds``).
+
+    :param space: the Box
+    :return: ``(low, high)``, infinities included
+    """
+    return (np.asarray(space.low, dtype=np.float64).copy(),
+            np.asarray(space.high, dtype=np.float64).copy())
+
+
+def space_from_json(
+    data: Any, bounds: tuple[np.ndarray, np.ndarray] | None = None
+) -> spaces.Space:
     """Rebuild a space described by :func:`space_to_json`.
 
     Sizes are bounded (at most ``2**24`` elements) so that a hostile description costs nothing.
 
     :param data: the JSON description
+    :param bounds: a Box's ``(low, high)`` when the description leaves them out
     :return: the gymnasium space
     :raises ValueError: if the description is invalid
     """
@@ -198,8 +217,15 @@ def space_from_json(data: Any) -> spaces.Space:
         if data["dtype"] not in _SPACE_DTYPES:
             raise ValueError(f"Box dtype {data['dtype']!r} is not one of {sorted(_SPACE_DTYPES)}")
         dtype = np.dtype(data["dtype"])
-        low = _decode_floats(data["low"], shape, "Box low")
-        high = _decode_floats(data["high"], shape, "Box high")
+        if "low" in data or "high" in data or bounds is None:
+            low = _decode_floats(data["low"], shape, "Box low")
+            high = _decode_floats(data["high"], shape, "Box high")
+        else:
+            low, high = (np.asarray(b, dtype=np.float64) for b in bounds)
+            if low.shape != shape or high.shape != shape:
+                raise ValueError(
+                    f"Box bounds have shapes {low.shape} and {high.shape}, expected {shape}"
+                )
         return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), shape=shape, dtype=dtype)
     if kind == "Discrete":
         n = _space_int(data["n"], "Discrete n", 1, _MAX_SPACE_ELEMENTS)

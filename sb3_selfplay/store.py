@@ -10,11 +10,14 @@ Layout::
                                               # removed by the next save once its writer died
 
 A snapshot file is a plain safetensors file. Its tensors are the policy ``state_dict`` (CPU,
-keys prefixed ``policy.``) and, when the learner normalized observations, the running mean and
-variance (``obs_rms.mean``, ``obs_rms.var``, float64). Its header metadata (str -> str) holds:
+keys prefixed ``policy.``), the bounds of Box spaces (``space.observation.low``,
+``space.observation.high``, ``space.action.low``, ``space.action.high``, float64, infinities
+included) and, when the learner normalized observations, the running mean and variance
+(``obs_rms.mean``, ``obs_rms.var``, float64). Its header metadata (str -> str) holds:
 
 * ``format``: ``"sb3_selfplay.snapshot"``;
-* ``format_version``: ``"1"``;
+* ``format_version``: ``"2"`` (version ``"1"`` files, whose Box bounds are JSON lists with
+  ``"inf"``/``"nan"`` strings, are still read);
 * ``snapshot``: a JSON object with ``name``, ``version``, ``timestep``, ``created`` (Unix time),
   ``policy_class`` (a key of :data:`POLICY_CLASSES`), ``policy_kwargs`` (JSON; classes by
   allowlisted name), ``observation_space`` and ``action_space`` (JSON), and ``obs_rms``
@@ -54,6 +57,7 @@ from sb3_selfplay.codecs import (
     FEATURES_EXTRACTORS,
     POLICY_CLASSES,
     EncodingError,
+    box_bounds,
     flat_size,
     json_value,
     policy_class_name,
@@ -69,6 +73,7 @@ __all__ = [
     "FEATURES_EXTRACTORS",
     "FORMAT",
     "FORMAT_VERSION",
+    "READABLE_FORMAT_VERSIONS",
     "POLICY_CLASSES",
     "ObsStats",
     "Snapshot",
@@ -82,7 +87,9 @@ __all__ = [
 ]
 
 FORMAT = "sb3_selfplay.snapshot"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: format versions this code reads: 1 kept Box bounds in the JSON, 2 keeps them as tensors
+READABLE_FORMAT_VERSIONS = (1, 2)
 DEFAULT_NAME = "main"
 SUFFIX = ".safetensors"
 
@@ -102,6 +109,8 @@ _JSON_STRING_RE = re.compile(r'"(?:[^"\\]|\\.)*"')
 _JSON_OPEN = np.frombuffer(b"[{", dtype=np.uint8)
 _JSON_CLOSE = np.frombuffer(b"]}", dtype=np.uint8)
 _POLICY_PREFIX = "policy."
+_SPACE_PREFIX = "space."
+_SPACE_ROLES = ("observation", "action")
 _MEAN_KEY = "obs_rms.mean"
 _VAR_KEY = "obs_rms.var"
 _TMP_SUFFIX = ".tmp"
@@ -390,10 +399,10 @@ def _read_header(path: Path) -> _Header:
             f"snapshot {path}: not an sb3_selfplay snapshot (format {meta.get('format')!r})"
         )
     found_version = meta.get("format_version")
-    if found_version != str(FORMAT_VERSION):
+    if found_version not in [str(v) for v in READABLE_FORMAT_VERSIONS]:
         raise SnapshotError(
             f"snapshot {path}: unsupported format version {found_version!r} "
-            f"(this sb3_selfplay reads version {FORMAT_VERSION})"
+            f"(this sb3_selfplay reads versions {list(READABLE_FORMAT_VERSIONS)})"
         )
     if "snapshot" not in meta:
         raise SnapshotError(f"snapshot {path}: missing or corrupt 'snapshot' metadata")
@@ -405,7 +414,38 @@ def _read_header(path: Path) -> _Header:
         ) from exc
     if not isinstance(data, dict):
         raise SnapshotError(f"snapshot {path}: 'snapshot' metadata is not a JSON object")
-    return _Header(info=_info_from_record(data, path), record=data, shapes=shapes, dtypes=dtypes)
+    bounds = _read_bounds(path, shapes, dtypes)
+    info = _info_from_record(data, path, bounds, int(found_version))
+    return _Header(info=info, record=data, shapes=shapes, dtypes=dtypes)
+
+
+def _read_bounds(
+    path: Path, shapes: dict[str, tuple[int, ...]], dtypes: dict[str, str]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The Box bounds stored as tensors (format 2), by role; small, and checked to be so."""
+    keys = {
+        role: (f"{_SPACE_PREFIX}{role}.low", f"{_SPACE_PREFIX}{role}.high")
+        for role in _SPACE_ROLES
+        if f"{_SPACE_PREFIX}{role}.low" in shapes
+    }
+    for pair in keys.values():
+        for key in pair:
+            if key not in shapes or dtypes[key] != "F64" or math.prod(shapes[key]) > 2**24:
+                raise SnapshotError(
+                    f"snapshot {path}: space bounds {key} are missing, not float64 or too large"
+                )
+    if not keys:
+        return {}
+    try:
+        with safe_open(str(path), framework="pt") as handle:
+            return {
+                role: (handle.get_tensor(low).numpy(), handle.get_tensor(high).numpy())
+                for role, (low, high) in keys.items()
+            }
+    except Exception as exc:  # safetensors raises its own error types on corrupt data
+        raise SnapshotError(
+            f"snapshot {path}: corrupt space bounds ({_one_line(exc)})"
+        ) from exc
 
 
 def _bounded_count(value: Any, what: str, low: int = 0, high: int = _MAX_INT) -> int:
@@ -427,7 +467,12 @@ def _finite_number(value: Any, what: str, low: float = -math.inf) -> float:
     return number
 
 
-def _info_from_record(data: dict[str, Any], path: Path) -> SnapshotInfo:
+def _info_from_record(
+    data: dict[str, Any],
+    path: Path,
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]],
+    format_version: int,
+) -> SnapshotInfo:
     """Validate the parsed ``snapshot`` metadata and build the :class:`SnapshotInfo`."""
     class_name = data.get("policy_class")
     if not isinstance(class_name, str) or class_name not in POLICY_CLASSES:
@@ -458,10 +503,12 @@ def _info_from_record(data: dict[str, Any], path: Path) -> SnapshotInfo:
             created=_finite_number(data["created"], "created"),
             policy_class=class_name,
             policy_kwargs=policy_kwargs,
-            observation_space=space_from_json(data["observation_space"]),
-            action_space=space_from_json(data["action_space"]),
+            observation_space=space_from_json(
+                data["observation_space"], bounds.get("observation")
+            ),
+            action_space=space_from_json(data["action_space"], bounds.get("action")),
             has_obs_stats=obs_rms is not None,
-            format_version=FORMAT_VERSION,
+            format_version=format_version,
             game=_optional_str(data.get("game"), "game"),
             role=_optional_str(data.get("role"), "role"),
         )
@@ -612,6 +659,9 @@ def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
         ) from exc
     for key, tensor in tensors.items():
         # a NaN weight would only show up as a NaN action, far from the file that caused it
+        # (space bounds may be infinite)
+        if key.startswith(_SPACE_PREFIX):
+            continue
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
             raise SnapshotError(f"snapshot {path}: tensor {key} holds NaN or infinite values")
     return tensors
@@ -897,14 +947,20 @@ class SnapshotStore:
         try:
             class_name = policy_class_name(policy)
             kwargs = policy_kwargs_to_json(policy)
-            observation_space = space_to_json(policy.observation_space)
-            action_space = space_to_json(policy.action_space)
+            observation_space = space_to_json(policy.observation_space, bounds=False)
+            action_space = space_to_json(policy.action_space, bounds=False)
         except EncodingError as exc:
             raise SnapshotError(str(exc)) from exc
         tensors = {
             _POLICY_PREFIX + key: value.detach().to("cpu").clone().contiguous()
             for key, value in policy.state_dict().items()
         }
+        for role, space in (("observation", policy.observation_space),
+                            ("action", policy.action_space)):
+            if isinstance(space, spaces.Box):
+                low, high = box_bounds(space)
+                tensors[f"{_SPACE_PREFIX}{role}.low"] = torch.from_numpy(low)
+                tensors[f"{_SPACE_PREFIX}{role}.high"] = torch.from_numpy(high)
         obs_json = None
         if obs_rms is not None:
             mean = np.asarray(obs_rms.mean, dtype=np.float64)

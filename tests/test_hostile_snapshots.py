@@ -240,3 +240,31 @@ def test_file_systems_without_hard_links_fail_clearly(tmp_path, monkeypatch):
     with pytest.raises(SnapshotError, match="hard link"):
         SnapshotStore(tmp_path).save(_policy(), timestep=1)
     assert [p.name for p in (tmp_path / "main").iterdir()] == []
+
+
+def test_box_bounds_are_tensors_not_strings(tmp_path):
+    obs = spaces.Box(np.array([-np.inf, -2.0, 0.0], np.float32),
+                     np.array([np.inf, 2.0, 0.5], np.float32))
+    policy = ActorCriticPolicy(obs, ACT, lambda _: 3e-4, net_arch=dict(pi=[4], vf=[4]))
+    path = SnapshotStore(tmp_path).save(policy, timestep=1).path
+    with safe_open(str(path), framework="pt") as handle:
+        record = json.loads(handle.metadata()["snapshot"])
+        low = handle.get_tensor("space.observation.low")
+    assert "low" not in record["observation_space"] and "inf" not in json.dumps(record)
+    assert low.dtype == torch.float64 and np.isneginf(low[0].item()) and low[1].item() == -2.0
+    snapshot = load_snapshot(path)
+    assert snapshot.info.format_version == 2
+    assert snapshot.info.observation_space == obs and snapshot.info.action_space == ACT
+    assert load_snapshot(FIXTURES / "mlp" / "v00000001.safetensors").info.format_version == 1
+
+
+def test_bad_bound_tensors_are_refused(tmp_path):
+    src = _good(tmp_path / "src")
+    wrong_shape = _rewrite(src, tmp_path / "shape.safetensors", tensors=lambda t: t.update(
+        {"space.observation.low": torch.zeros(5, dtype=torch.float64)}))
+    with pytest.raises(SnapshotError, match=r"shape\.safetensors.*Box bounds have shapes"):
+        read_info(wrong_shape)
+    wrong_dtype = _rewrite(src, tmp_path / "dtype.safetensors", tensors=lambda t: t.update(
+        {"space.action.high": torch.ones(2, dtype=torch.float32)}))
+    with pytest.raises(SnapshotError, match=r"dtype\.safetensors.*not float64"):
+        read_info(wrong_dtype)
