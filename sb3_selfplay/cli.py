@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,7 +34,7 @@ from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
 from .registration import ENV_IDS
-from .store import SUFFIX, Snapshot, SnapshotError, load_snapshot, snapshot_id
+from .store import SUFFIX, Snapshot, SnapshotError, load_snapshot
 
 __all__ = ["CLIError", "build_parser", "main"]
 
@@ -99,6 +101,53 @@ def _unit_float(value: str) -> float:
         return unit_interval(value, "value")
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive_float(value: str) -> float:
+    """Parse a finite float > 0 (``--learning-rate``)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not math.isfinite(number) or number <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
+    return number
+
+
+def _discount(value: str) -> float:
+    """Parse a discount factor in (0, 1] (``--gamma``)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not 0.0 < number <= 1.0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {value}")
+    return number
+
+
+def _torch_device(value: str) -> str:
+    """Parse a torch device that exists here (``auto``, ``cpu``, ``cuda``, ``cuda:1``...).
+
+    CUDA devices are accepted without a GPU: SB3 then falls back to the CPU itself.
+    """
+    if value == "auto":
+        return value
+    import torch
+
+    try:
+        device = torch.device(value)
+    except RuntimeError:
+        raise argparse.ArgumentTypeError(
+            f"unknown torch device {value!r}; expected e.g. cpu, cuda, cuda:0 or auto"
+        ) from None
+    if device.type != "cuda":
+        try:
+            torch.empty(0, device=device)
+        except (RuntimeError, NotImplementedError):
+            raise argparse.ArgumentTypeError(
+                f"torch device {value!r} is not available on this machine"
+            ) from None
+    return value
 
 
 def _seat_a(value: str) -> int | str:
@@ -174,7 +223,7 @@ def _newest_snapshot_file(directory: Path) -> Path | None:
 def _label(spec: str, player: Any) -> str:
     """A short display name of a player."""
     if isinstance(player, Snapshot):
-        return snapshot_id(player.name, player.version)
+        return player.info.id
     if spec.startswith(REF_PREFIX):
         return str(getattr(player, "name", "") or spec)
     return spec
@@ -253,8 +302,46 @@ _PRESET_FLAGS = {
 }
 
 
+def _probe_writable_dir(directory: Path, option: str) -> None:
+    """Create ``directory`` (with parents) and check a file can be written in it.
+
+    :raises CLIError: naming the option and the reason
+    """
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        raise CLIError(f"{option}: cannot write in {str(directory)!r} "
+                       f"({exc.strerror or exc})") from None
+
+
+def _validate_train_args(args: argparse.Namespace) -> None:
+    """Checks of ``train``'s arguments that argparse types cannot make alone; run before any
+    work starts, so a bad value costs nothing (not a crash after hours of training).
+
+    :param args: the parsed ``train`` arguments
+    :raises CLIError: for the first bad value
+    """
+    if args.n_steps is not None and args.n_envs is not None and args.batch_size is not None:
+        rollout = args.n_steps * args.n_envs
+        if args.batch_size > rollout:
+            raise CLIError(f"--batch-size {args.batch_size} exceeds the rollout size "
+                           f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})")
+    run_dir = Path(args.run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise CLIError(f"--run-dir {str(run_dir)!r} exists and is not a folder")
+    _probe_writable_dir(run_dir, "--run-dir")
+    if args.save:
+        save = Path(args.save)
+        if save.exists() and not save.is_dir():
+            raise CLIError(f"--save {args.save!r} exists and is not a folder")
+        _probe_writable_dir(save, "--save")
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     """``train``: self-play training of a pool (both roles in asymmetric games) in a run dir."""
+    _validate_train_args(args)
     import torch
 
     from .trainer import SelfPlayTrainer, TrainerError, evaluate_members, train_in_workers
@@ -364,6 +451,13 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
         raise CLIError("--plot needs matplotlib, an extra: pip install 'sb3-selfplay[plot]'")
     if args.plot and Path(args.plot).parent != Path("") and not Path(args.plot).parent.is_dir():
         raise CLIError(f"--plot: directory {str(Path(args.plot).parent)!r} does not exist")
+    if args.plot and Path(args.plot).suffix:  # checked before any game is played
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        formats = FigureCanvasBase.get_supported_filetypes()
+        if Path(args.plot).suffix[1:].lower() not in formats:
+            raise CLIError(f"--plot: cannot save a {Path(args.plot).suffix!r} image; use one of "
+                           f"{', '.join('.' + name for name in sorted(formats))}")
     loaded = [_load_player(spec, args.game, None) for spec in args.players]
     names = _unique([_label(spec, player) for spec, player in zip(args.players, loaded,
                                                                     strict=True)])
@@ -490,12 +584,13 @@ def build_parser() -> argparse.ArgumentParser:
                               help="run each member's envs in this process or in subprocesses")
     preset_group.add_argument("--n-steps", type=_positive_int, default=None,
                               help="rollout length per env")
-    preset_group.add_argument("--batch-size", type=_positive_int, default=None,
+    preset_group.add_argument("--batch-size", type=_int_at_least(2), default=None,
                               help="minibatch size")
     preset_group.add_argument("--n-epochs", type=_positive_int, default=None,
                               help="epochs per update (paper: 6 MLP, 3 LSTM)")
-    preset_group.add_argument("--learning-rate", type=float, default=None)
-    preset_group.add_argument("--gamma", type=float, default=None, help="discount (paper 0.995)")
+    preset_group.add_argument("--learning-rate", type=_positive_float, default=None)
+    preset_group.add_argument("--gamma", type=_discount, default=None,
+                              help="discount in (0, 1] (paper: 0.995)")
     preset_group.add_argument("--width", type=_positive_int, default=None,
                               help="hidden units (paper: 128)")
     preset_group.add_argument("--delta", type=_unit_float, default=None,
@@ -515,7 +610,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--max-steps", type=_positive_int, default=None,
                        help="episode length limit of the game (default: the game's own)")
     train.add_argument("--seed", type=_non_negative_int, default=0)
-    train.add_argument("--device", default="cpu", help="torch device; default cpu")
+    train.add_argument("--device", type=_torch_device, default="cpu",
+                       help="torch device; default cpu")
     train.add_argument("--torch-threads", type=_positive_int, default=1,
                        help="torch CPU threads (small networks: 1 is usually fastest)")
     train.add_argument("--tensorboard-log", default=None, metavar="DIR",

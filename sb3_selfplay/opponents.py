@@ -21,7 +21,7 @@ from gymnasium import spaces
 
 from sb3_selfplay import store as _store
 from sb3_selfplay.numpy_policy import NumpyActor, extract_actor
-from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, snapshot_id
+from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, SnapshotInfo
 
 __all__ = [
     "OPPONENT_KINDS",
@@ -183,11 +183,12 @@ class FrozenPolicy:
         self.snapshot = snapshot
         self.policy = snapshot.policy
         self.deterministic = bool(deterministic)
-        self.name = name or snapshot_id(snapshot.name, snapshot.version)
+        self.name = name or snapshot.info.id
+        # read on every call: plain attributes, not properties of the snapshot
         self.obs_stats: ObsStats | None = snapshot.obs_stats
-        self.observation_space = snapshot.observation_space
-        self.action_space = snapshot.action_space
-        self.recurrent = snapshot.recurrent
+        self.observation_space = snapshot.info.observation_space
+        self.action_space = snapshot.info.action_space
+        self.recurrent = snapshot.info.recurrent
         self._state: tuple[Any, Any] | None = None
         self._episode_starts = torch.zeros(1, dtype=torch.float32)
         self._obs_shape = tuple(self.observation_space.shape or ())
@@ -202,14 +203,9 @@ class FrozenPolicy:
         self.reset()
 
     @property
-    def version(self) -> int:
-        """The snapshot version."""
-        return self.snapshot.version
-
-    @property
-    def timestep(self) -> int:
-        """The learner timestep when the snapshot was taken."""
-        return self.snapshot.timestep
+    def info(self) -> SnapshotInfo:
+        """The snapshot's header: ``name``, ``version``, ``timestep``, spaces, ``path``..."""
+        return self.snapshot.info
 
     def reset(self) -> None:
         """Zero the LSTM state (and resample gSDE noise) for a new episode."""
@@ -263,6 +259,9 @@ class FrozenPolicy:
                 noise = self.rng.standard_normal(action.shape, dtype=np.float32)
                 noise *= lean.actor.std
                 action += noise
+            if not np.isfinite(action).all():
+                raise NonFiniteActionError(f"FrozenPolicy {self.name}: non-finite action "
+                                           f"{action.reshape(lean.shape)}")
             action = np.maximum(action, lean.low)  # np.clip(action, low, high) as SB3 does
             np.minimum(action, lean.high, out=action)
             return action.reshape(lean.shape)

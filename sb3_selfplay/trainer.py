@@ -36,7 +36,9 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import signal
+import tempfile
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -55,6 +57,7 @@ from .envs import GAMES
 from .presets import ALGOS, PRESET_KEYS, policy_kwargs, preset
 from .registration import ENV_IDS
 from .store import SnapshotStore
+from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
 
 __all__ = [
     "Member",
@@ -195,8 +198,12 @@ class Member:
         if spec.role is None:
             env_kwargs["seat"] = "random"  # every snapshot must be able to play either seat
         vec_cls = SubprocVecEnv if hyperparams["vec_env"] == "subproc" else DummyVecEnv
+        # a raising env writes its cause here, so a dead SubprocVecEnv worker is named
+        self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
         venv = make_vec_env("sb3_selfplay:" + spec.env_id, n_envs=int(hyperparams["n_envs"]),
-                            seed=seed, vec_env_cls=vec_cls, env_kwargs=env_kwargs)
+                            seed=seed, vec_env_cls=vec_cls, env_kwargs=env_kwargs,
+                            wrapper_class=FailureRecorder,
+                            wrapper_kwargs={"directory": self.failure_dir})
         self.venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                                  gamma=hyperparams["gamma"])
         cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
@@ -253,8 +260,12 @@ class Member:
     # ---- training
     def train_rollouts(self, rollouts: int = 1) -> None:
         """Collect and learn from ``rollouts`` more rollouts."""
-        self.model.learn(rollouts * self.rollout_size, callback=self.callback,
-                         reset_num_timesteps=False, progress_bar=False)
+        try:
+            self.model.learn(rollouts * self.rollout_size, callback=self.callback,
+                             reset_num_timesteps=False, progress_bar=False)
+        except WORKER_ERRORS as exc:  # a SubprocVecEnv worker died: name its cause, no hang
+            raise TrainerError(f"member {self.name}: "
+                               f"{worker_failure_message(self.failure_dir, exc)}") from None
         self.rollouts_since_checkpoint += rollouts
 
     # ---- checkpoints
@@ -339,7 +350,8 @@ class Member:
 
     def close(self) -> None:
         self.model.logger.close()
-        self.venv.close()
+        close_vec_env(self.venv)
+        shutil.rmtree(self.failure_dir, ignore_errors=True)
 
 
 # ------------------------------------------------------------------------------ trainer

@@ -233,8 +233,8 @@ def test_train_writes_snapshots_final_and_table(trained):
     assert f"final snapshot of m0: {final}" in out
     snapshot = load_snapshot(final)
     assert snapshot.info.policy_class == "ActorCriticPolicy"
-    assert snapshot.observation_space.shape == (122,)
-    assert snapshot.timestep == 256
+    assert snapshot.info.observation_space.shape == (122,)
+    assert snapshot.info.timestep == 256
     assert snapshot.obs_stats is not None
     assert snapshot.info.game == "run-to-goal-ants" and snapshot.info.role is None
     table = [line for line in out.splitlines() if line.startswith("m0 ")]
