@@ -316,7 +316,7 @@ def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
         return _LEAN[policy]
     actor = extract_actor(policy)
     lean = None
-    space = snapshot.action_space
+    space = snapshot.info.action_space
     if actor is not None and isinstance(space, spaces.Box):
         stats = snapshot.obs_stats
         lean = _LeanForward(
