@@ -963,12 +963,12 @@ class SnapshotStore:
             _POLICY_PREFIX + key: value.detach().to("cpu").clone().contiguous()
             for key, value in policy.state_dict().items()
         }
-        for role, space in (("observation", policy.observation_space),
-                            ("action", policy.action_space)):
+        for which, space in (("observation", policy.observation_space),
+                             ("action", policy.action_space)):
             if isinstance(space, spaces.Box):
                 low, high = box_bounds(space)
-                tensors[f"{_SPACE_PREFIX}{role}.low"] = torch.from_numpy(low)
-                tensors[f"{_SPACE_PREFIX}{role}.high"] = torch.from_numpy(high)
+                tensors[f"{_SPACE_PREFIX}{which}.low"] = torch.from_numpy(low)
+                tensors[f"{_SPACE_PREFIX}{which}.high"] = torch.from_numpy(high)
         obs_json = None
         if obs_rms is not None:
             mean = np.asarray(obs_rms.mean, dtype=np.float64)

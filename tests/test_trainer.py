@@ -202,3 +202,16 @@ def test_annealing_continues_after_rl_zoo3_style_reload(tmp_path):
     assert annealing.offset == 96
     assert annealing.value == pytest.approx(linear_schedule_value(1, 0, 320, 96))  # not 1
     assert np.isclose(env.unwrapped.alpha, annealing.value)
+
+
+def test_a_saved_snapshot_keeps_the_game_and_role_it_was_given(tmp_path):
+    for role in (None, "keeper"):
+        path = _snapshot_of("sb3_selfplay/KickAndDefendKeeper-v0", SnapshotStore(tmp_path),
+                            "keeper0")
+        info = load_snapshot(path).info
+        assert (info.game, info.role) == ("kick-and-defend", "keeper")
+        env = gymnasium.make("sb3_selfplay/SumoAnts-v0")
+        model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0)
+        info = SnapshotStore(tmp_path).save_model(model, name="m0", game="sumo-ants",
+                                                  role=role)
+        assert (info.game, info.role) == ("sumo-ants", role)
