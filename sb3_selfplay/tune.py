@@ -223,14 +223,29 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
         kwargs = dict(heartbeat_interval=60, grace_period=180,
                       engine_kwargs={"pool_pre_ping": True})
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(spec, **kwargs)
+        return _open_rdb(spec, kwargs)
     except ImportError as exc:
         raise StorageError(f"storage {spec!r}: missing database driver ({exc})") from None
     except Exception as exc:  # sqlalchemy.exc.OperationalError, ArgumentError, ...
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise StorageError(f"cannot open storage {spec!r}: {first}") from None
+
+
+def _open_rdb(url: str, kwargs: dict[str, Any], attempts: int = 3) -> optuna.storages.RDBStorage:
+    """Open an RDB storage. Workers that start together on a fresh database race to create
+    Optuna's tables; the loser sees a unique-key violation, and on the next attempt the tables
+    exist."""
+    from sqlalchemy.exc import IntegrityError, ProgrammingError
+
+    for attempt in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return optuna.storages.RDBStorage(url, **kwargs)
+        except (IntegrityError, ProgrammingError):
+            if attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 def _postgres_driver(spec: str) -> str:

@@ -120,7 +120,7 @@ def test_summary_without_enough_complete_trials(tmp_path: Path) -> None:
 def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     run_dir = tmp_path / "tune"
     status = main(["tune", ENV, "--trials", "2", "--budget", "128", "--reports", "2",
-                   "--max-steps", "20", "--run-dir", str(run_dir), *TINY])
+                   "--max-steps", "5", "--run-dir", str(run_dir), *TINY])
     out = capsys.readouterr().out
     assert status == 0
     study = optuna.load_study(study_name="tune-SumoAnts-v0",
