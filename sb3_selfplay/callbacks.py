@@ -344,6 +344,8 @@ class SelfPlayCallback(CallbackList):
             raise ValueError("SelfPlayCallback: no snapshot_dir given and no run folder found "
                              "(not in rl-zoo3 and the SB3 logger has no folder); pass snapshot_dir")
         self.snapshot_dir = str(folder / "snapshots")
+        if self.opponent_dir is None:
+            self.opponent_dir = self.snapshot_dir
         self.snapshots.store = SnapshotStore(self.snapshot_dir)
         self.outcomes.store = SnapshotStore(self.snapshot_dir)
         if self.verbose:

@@ -1,0 +1,161 @@
+"""rl-zoo3, unforked, on our ids: train (with EvalCallback against a fixed opponent), enjoy
+(headless), record_video (through ``python -m sb3_selfplay.zoo``) and ``-optimize`` with the
+self-play sampler, each as a subprocess with a tiny budget; and the callback's run folders."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+pytest.importorskip("rl_zoo3")
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = "sb3_selfplay/SumoAnts-v0"
+FOLDER = "sb3_selfplay-SumoAnts-v0"
+# 5-step games, one env, 64-step rollouts
+TINY_ENV = ["--env-kwargs", "max_steps:5", "--eval-env-kwargs", "max_steps:5",
+            "opponent:'zero'"]
+
+
+def _run(args: list[str], cwd: Path) -> str:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300, env=env)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 0, f"{' '.join(args)} failed:\n{output[-4000:]}"
+    return output
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    """One tiny ``rl_zoo3.train`` run with an EvalCallback against the zero opponent."""
+    cwd = tmp_path_factory.mktemp("zoo")
+    _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
+          "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"), "-f", "logs",
+          "-n", "128", "--eval-freq", "64", "--eval-episodes", "2", "--seed", "0",
+          "--hyperparams", "n_envs:1", "n_steps:64", "batch_size:64", *TINY_ENV], cwd)
+    return cwd
+
+
+def test_train_keeps_snapshots_in_its_log_folder_and_evaluates(trained: Path) -> None:
+    run = trained / "logs" / "ppo" / f"{FOLDER}_1"
+    snapshots = sorted((run / "snapshots" / "main").glob("v*.safetensors"))
+    assert len(snapshots) >= 2  # the initial policy and one per rollout
+    assert not (trained / "logs" / "snapshots").exists()  # no shared fixed folder
+    evaluations = np.load(run / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [64, 128]  # EvalCallback ran and returned
+    assert evaluations["ep_lengths"].tolist() == [[5, 5], [5, 5]]
+    assert (run / f"{FOLDER}.zip").is_file()
+
+
+def test_enjoy_headless(trained: Path) -> None:
+    out = _run(["-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV, "--gym-packages",
+                "sb3_selfplay", "-f", "logs", "-n", "12", "--no-render", "--env-kwargs",
+                "max_steps:5"], trained)
+    assert f"{FOLDER}.zip" in out
+
+
+@pytest.fixture()
+def offscreen_rendering() -> None:
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    try:
+        renderer = mujoco.Renderer(model, height=8, width=8)
+    except Exception as exc:  # no EGL/OSMesa device, missing libraries, ...
+        pytest.skip(f"offscreen MuJoCo rendering unavailable: {exc}")
+    renderer.close()
+
+
+def test_record_video_through_sb3_selfplay_zoo(trained: Path, offscreen_rendering) -> None:
+    _run(["-m", "sb3_selfplay.zoo", "record_video", "--algo", "ppo", "--env", ENV,
+          "-f", "logs", "-n", "8", "-o", "videos", "--env-kwargs", "max_steps:5"], trained)
+    videos = list((trained / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 0
+
+
+def test_zoo_runner_refuses_unknown_scripts() -> None:
+    proc = subprocess.run([sys.executable, "-m", "sb3_selfplay.zoo", "push_to_hub"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "record_video" in proc.stderr
+
+
+def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) -> None:
+    storage = tmp_path / "study.log"
+    _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
+          "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"), "-f", "logs",
+          "-n", "128", "-optimize", "--n-trials", "2", "--n-evaluations", "1",
+          "--eval-episodes", "1", "--no-optim-plots", "--optimization-log-path", "logs/opt",
+          "--storage", str(storage), "--study-name", "zoo", "--sampler", "random",
+          "--seed", "3", "--hyperparams", "n_envs:1", *TINY_ENV], tmp_path)
+    study = optuna.load_study(study_name="zoo", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(storage))))
+    assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE"]
+    for trial in study.trials:
+        assert {"delta", "anneal_fraction", "snapshot_every", "width"} <= set(trial.params)
+        assert "net_arch" not in trial.params  # not rl-zoo3's generic sampler
+        assert trial.user_attrs["batch_size"] >= 64
+        assert trial.user_attrs["n_steps"] % trial.user_attrs["batch_size"] == 0
+        # the callback took the trial's self-play settings
+        applied = trial.user_attrs["selfplay"]
+        assert applied["delta"] == trial.params["delta"]
+        assert applied["snapshot_every"] == trial.params["snapshot_every"]
+        folder = tmp_path / "logs" / "opt" / f"trial_{trial.number}" / "snapshots" / "main"
+        assert list(folder.glob("v*.safetensors"))
+    assert list((tmp_path / "logs" / "ppo").glob("report_*.csv"))  # pandas was there
+
+
+def test_other_env_ids_keep_rl_zoo3s_sampler() -> None:
+    from rl_zoo3 import hyperparams_opt
+
+    from sb3_selfplay.zoo import register
+
+    assert register()
+    sampler = hyperparams_opt.HYPERPARAMS_SAMPLER["ppo"]
+    register()  # idempotent: not wrapped twice
+    assert hyperparams_opt.HYPERPARAMS_SAMPLER["ppo"] is sampler
+    trial = optuna.create_study().ask()
+    params = sampler(trial, 1, 1, {})  # not called by an ExperimentManager of ours
+    assert "net_arch" in trial.params and "delta" not in trial.params
+    assert "policy_kwargs" in params
+
+
+def _view_model(tmp_path: Path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import sb3_selfplay  # noqa: F401
+
+    venv = make_vec_env(ENV, n_envs=1, seed=0, env_kwargs={"max_steps": 5})
+    return PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, verbose=0)
+
+
+def test_callback_without_snapshot_dir_uses_the_logger_folder(tmp_path: Path) -> None:
+    from stable_baselines3.common.logger import configure
+
+    from sb3_selfplay.callbacks import SelfPlayCallback
+
+    model = _view_model(tmp_path)
+    model.set_logger(configure(str(tmp_path / "log"), ["csv"]))
+    callback = SelfPlayCallback()
+    model.learn(128, callback=callback)
+    assert callback.snapshot_dir == str(tmp_path / "log" / "snapshots")
+    assert len(list((tmp_path / "log" / "snapshots" / "main").glob("v*.safetensors"))) >= 2
+
+
+def test_callback_without_any_folder_says_so(tmp_path: Path) -> None:
+    from stable_baselines3.common.logger import Logger
+
+    from sb3_selfplay.callbacks import SelfPlayCallback
+
+    model = _view_model(tmp_path)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    with pytest.raises(ValueError, match="pass snapshot_dir"):
+        model.learn(64, callback=SelfPlayCallback())
