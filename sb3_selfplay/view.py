@@ -9,41 +9,21 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
+import warnings
 from typing import Any
 
 import gymnasium
 import numpy as np
 
-from .envs import GAMES, TwoPlayerGame
-from .opponents import Opponent, RandomOpponent, make_opponent
-from .sampling import OpponentSampler
+from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
+from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
+from .registration import ENV_IDS, ViewSpec
+from .sampling import OpponentSampler, validate_pool
 from .store import SnapshotInfo, read_info
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ViewSpec:
-    """What a registered id plays: the game and the learner's role."""
-
-    game: str
-    role: str | None  # None: symmetric game, the seat is chosen with ``seat``
-
-
-#: registered gymnasium id (without the ``sb3_selfplay/`` namespace) -> view spec
-ENV_IDS: dict[str, ViewSpec] = {
-    "SumoAnts-v0": ViewSpec("sumo-ants", None),
-    "SumoHumans-v0": ViewSpec("sumo-humans", None),
-    "RunToGoalAnts-v0": ViewSpec("run-to-goal-ants", None),
-    "RunToGoalHumans-v0": ViewSpec("run-to-goal-humans", None),
-    "YouShallNotPassRunner-v0": ViewSpec("you-shall-not-pass", "runner"),
-    "YouShallNotPassBlocker-v0": ViewSpec("you-shall-not-pass", "blocker"),
-    "KickAndDefendKicker-v0": ViewSpec("kick-and-defend", "kicker"),
-    "KickAndDefendKeeper-v0": ViewSpec("kick-and-defend", "keeper"),
-}
 
 
 class SelfPlayEnv(gymnasium.Env):
@@ -53,7 +33,13 @@ class SelfPlayEnv(gymnasium.Env):
     dense terms, ``reward_dense``, ``reward_sparse``, ``alpha``, ``opponent`` (snapshot id or
     name), ``seat`` and, on the last step, ``outcome`` from the learner's side.
 
-    :param game: game name (see :data:`sb3_selfplay.envs.GAMES`).
+    A NaN or infinite learner action ends the episode as an ``unstable`` draw
+    (``info["unstable"]`` is ``True``; see :meth:`~sb3_selfplay.envs.TwoPlayerGame.step`). A
+    frozen opponent that plays one is retired with a warning (never drawn again) and the
+    initial opponent plays on.
+
+    :param game: game name (see :data:`sb3_selfplay.envs.GAMES`), built by
+        :func:`~sb3_selfplay.envs.make_game`.
     :param opponent: ``"random"``, ``"zero"``, a snapshot directory (sampled every reset), a
         snapshot file, an object with ``act``/``reset`` or SB3's ``predict``.
     :param delta: opponent sampling threshold in [0, 1]: versions are drawn uniformly from
@@ -73,7 +59,7 @@ class SelfPlayEnv(gymnasium.Env):
         ``radius_range``...).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}  # per instance: the game's
 
     def __init__(self, game: str = "sumo-ants", opponent: Any = "random", delta: float = 0.5,
                  seat: int | str = "random", role: str | None = None, alpha: float = 1.0,
@@ -81,12 +67,10 @@ class SelfPlayEnv(gymnasium.Env):
                  initial_opponent: str = "random", pool: list[str] | None = None,
                  opponent_deterministic: bool = False, cache_size: int = 16,
                  **game_kwargs: Any) -> None:
-        if game not in GAMES:
-            raise ValueError(f"unknown game {game!r}; expected one of {sorted(GAMES)}")
-        cls, fixed = GAMES[game]
-        self.game: TwoPlayerGame = cls(**fixed, randomization=randomization,
-                                       render_mode=render_mode, **game_kwargs)
+        self.game: TwoPlayerGame = make_game(game, parallel=False, randomization=randomization,
+                                             render_mode=render_mode, **game_kwargs)
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.game.metadata["render_fps"]}
         self._seat_choice = self._resolve_seat(seat, role)
         self.seat = 0 if self._seat_choice == "random" else int(self._seat_choice)
         spaces_ok = self.game.observation_spaces[0] == self.game.observation_spaces[1]
@@ -97,7 +81,10 @@ class SelfPlayEnv(gymnasium.Env):
         self.set_alpha(alpha)
         self.delta = delta
         self.initial_opponent = initial_opponent
-        self.pool = pool
+        self.pool = validate_pool(pool)
+        if not isinstance(opponent_deterministic, (bool, np.bool_)):
+            raise TypeError("opponent_deterministic must be a bool, "
+                            f"got {opponent_deterministic!r}")
         self.opponent_deterministic = bool(opponent_deterministic)
         self.cache_size = int(cache_size)
         self._sampler: OpponentSampler | None = None
@@ -106,13 +93,15 @@ class SelfPlayEnv(gymnasium.Env):
         self.set_opponent_source(opponent, delta=delta)
         self._opponent_obs: np.ndarray | None = None
 
+    @property
+    def observation_structure(self) -> dict[str, int]:
+        """The learner's observation blocks, name -> size in order (as gymnasium's MuJoCo envs)."""
+        return self.game.observation_structures[self.seat]
+
     # ----------------------------------------------------------- setters for callbacks
     def set_alpha(self, alpha: float) -> None:
         """Set the exploration-reward weight (takes effect at the next step)."""
-        alpha = float(alpha)
-        if not 0.0 <= alpha <= 1.0:
-            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-        self.alpha = alpha
+        self.alpha = unit_interval(alpha, "alpha")
 
     def set_randomization(self, level: float) -> None:
         """Set the world randomization level (takes effect at the next reset)."""
@@ -127,11 +116,9 @@ class SelfPlayEnv(gymnasium.Env):
         :param pool: new pool restriction (snapshot directories only).
         """
         if delta is not None:
-            if not 0.0 <= float(delta) <= 1.0:
-                raise ValueError(f"delta must be in [0, 1], got {delta}")
-            self.delta = float(delta)
+            self.delta = unit_interval(delta, "delta")
         if pool is not None:
-            self.pool = list(pool)
+            self.pool = validate_pool(pool)
         opp_seat = 1 - self.seat
         obs_space = self.game.observation_spaces[opp_seat]
         act_space = self.game.action_spaces[opp_seat]
@@ -178,14 +165,19 @@ class SelfPlayEnv(gymnasium.Env):
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, "
                              f"got {action.shape}")
-        opponent_action = self.opponent.act(self._opponent_obs)
+        try:
+            opponent_action = self.opponent.act(self._opponent_obs)
+        except NonFiniteActionError:
+            opponent_action = None
+        if opponent_action is None or not np.isfinite(opponent_action).all():
+            opponent_action = self._retire_opponent()
         actions = [action, opponent_action] if self.seat == 0 else [opponent_action, action]
         observations, terminated, truncated, infos = self.game.step(actions)
         info = dict(infos[self.seat])
         info["alpha"] = self.alpha
         info["opponent"] = self.opponent.name
         info["seat"] = self.seat
-        reward = self.alpha * info["reward_dense"] + (1.0 - self.alpha) * info["reward_sparse"]
+        reward = mix_rewards(self.alpha, info["reward_dense"], info["reward_sparse"])
         self._opponent_obs = observations[1 - self.seat]
         return observations[self.seat].copy(), float(reward), terminated, truncated, info
 
@@ -216,6 +208,26 @@ class SelfPlayEnv(gymnasium.Env):
                 raise ValueError(f"snapshot {info.path} was trained as {info.role}; here it "
                                  f"would play the {self.game.roles[seat]} seat")
 
+    def _retire_opponent(self) -> np.ndarray:
+        """Replace an opponent that played a NaN or infinite action for good (with a warning)
+        by the initial opponent, which plays on in this episode; return its action."""
+        assert self.opponent is not None
+        snapshot = getattr(self.opponent, "snapshot", None)
+        reason = f"opponent {self.opponent.name} played a non-finite action"
+        if self._sampler is not None and snapshot is not None:
+            self.opponent = self._sampler.retire(snapshot.info.path, reason)
+        else:
+            warnings.warn(f"SelfPlayEnv: {reason}; the initial opponent "
+                          f"{self.initial_opponent!r} plays instead from now on", stacklevel=3)
+            opp_seat = 1 - self.seat
+            self.opponent = make_opponent(self.initial_opponent,
+                                          self.game.observation_spaces[opp_seat],
+                                          self.game.action_spaces[opp_seat])
+            if self._sampler is None:
+                self._fixed_opponent = self.opponent
+        self.opponent.reset()
+        return self.opponent.act(self._opponent_obs)
+
     def _resolve_seat(self, seat: int | str, role: str | None) -> int | str:
         roles = self.game.roles
         if role is not None:
@@ -223,7 +235,7 @@ class SelfPlayEnv(gymnasium.Env):
                 raise ValueError(f"unknown role {role!r} for {self.game.name}; "
                                  f"expected one of {list(roles)}")
             return roles.index(role)
-        if roles != ("agent0", "agent1"):
+        if not self.game.symmetric:
             raise ValueError(f"{self.game.name} is asymmetric: choose the learner with "
                              f"role= one of {list(roles)}")
         if seat == "random" or (isinstance(seat, (int, np.integer)) and int(seat) in (0, 1)
