@@ -348,13 +348,23 @@ def _load_panel(config: TuneConfig) -> dict[str, Any]:
     """The fixed players: ``zero``, ``random`` and the reference agent if given."""
     panel: dict[str, Any] = {name: name for name in PANEL}
     if config.reference:
-        from .reference import load_reference_agent
+        from .envs import GAMES
+        from .reference import ZOO_FILES, load_reference_agent
 
         seat = _learner_seat(config.game, config.role)
         other = None if seat == "alternate" else 1 - int(seat)
         path = Path(config.reference)
         if not path.is_file():
             raise FileNotFoundError(f"--reference: file {str(path)!r} does not exist")
+        released_game, released_seat = ZOO_FILES.get(path.name, (config.game, None))
+        if released_game != config.game:
+            raise ValueError(f"--reference {path.name} was released for {released_game}, "
+                             f"not {config.game}")
+        if other is not None and released_seat is not None and released_seat != other:
+            roles = GAMES[config.game][0].roles
+            raise ValueError(f"--reference {path.name} plays the {roles[released_seat]}; the "
+                             f"panel needs a {roles[other]} to play against the "
+                             f"{roles[int(seat)]} of {config.env_id}")
         panel[f"ref:{path.stem}"] = load_reference_agent(path, config.game, other)
     return panel
 

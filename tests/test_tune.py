@@ -213,3 +213,29 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path: Path) -> 
     for folder in folders:
         assert (folder / "run.json").is_file()
     assert "pruned at 64 steps" in outputs["B"]
+
+
+_ZOO_CANDIDATES = (
+    [Path(os.environ["SB3_SELFPLAY_BANSAL_ZOO"])] if os.environ.get("SB3_SELFPLAY_BANSAL_ZOO")
+    else [Path(__file__).resolve().parents[2] / "shared/reference/bansal-zoo",
+          Path("/work/shared/reference/bansal-zoo")]
+)
+ZOO_DIR = next((p for p in _ZOO_CANDIDATES if p.is_dir()), _ZOO_CANDIDATES[0])
+KEEPER = "agent-zoo_kick-and-defend_defender_agent2_parameters-v1.pkl"
+KICKER = "agent-zoo_kick-and-defend_kicker_agent1_parameters-v1.pkl"
+
+
+@pytest.mark.skipif(not (ZOO_DIR / KEEPER).is_file(),
+                    reason=f"released agent zoo not found at {ZOO_DIR} "
+                           "(set SB3_SELFPLAY_BANSAL_ZOO)")
+def test_reference_joins_the_panel_on_the_other_role(tmp_path: Path) -> None:
+    config = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
+                             reference=str(ZOO_DIR / KEEPER))
+    objective = tune.SelfPlayObjective(config, trainer_cls=object)
+    assert list(objective.panel) == ["zero", "random", f"ref:{Path(KEEPER).stem}"]
+    assert objective.panel[f"ref:{Path(KEEPER).stem}"].seat == 1  # the keeper's seat
+    assert objective.seat == 0  # the learner kicks
+    wrong = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
+                            reference=str(ZOO_DIR / KICKER))
+    with pytest.raises(ValueError, match="needs a keeper"):
+        tune.SelfPlayObjective(wrong, trainer_cls=object)
