@@ -15,7 +15,8 @@ is Optuna's journal file storage (for a shared filesystem, no database server).
 The search space (:func:`sample_params`) covers PPO (learning rate, rollout length, minibatch
 size, epochs, network width) and self-play (delta, annealing length, snapshot interval, pool
 size). One trial costs ``budget`` environment steps in total: a pool of K members trains each
-member for ``budget // K`` steps, so pools compete at equal cost.
+member for ``budget // K`` steps (``budget // 2K`` in asymmetric games, where both roles train),
+so pools compete at equal cost.
 """
 
 from __future__ import annotations
@@ -422,8 +423,10 @@ class SelfPlayObjective:
 
     def __call__(self, trial: optuna.Trial) -> float:
         config = self.config
-        params = sample_params(trial, config.budget, self.n_envs, config.max_pool)
-        per_member = max(config.budget // params.pool, 1)
+        # asymmetric games train both roles: the budget is shared by 2 * pool members
+        budget = config.budget // (1 if config.role is None else 2)
+        params = sample_params(trial, budget, self.n_envs, config.max_pool)
+        per_member = max(budget // params.pool, 1)
         trial_dir = config.run_dir / f"trial_{trial.number:04d}"
         trial.set_user_attr("run_dir", str(trial_dir))
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")

@@ -139,6 +139,16 @@ def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     command = best.user_attrs["command"]
     assert command in out and command.startswith(f"sb3-selfplay train {ENV} --run-dir ")
     assert f"--n-steps {best.user_attrs['n_steps']}" in command
+    # the command is one the train subcommand accepts, with the trial's settings
+    from sb3_selfplay.cli import build_parser
+
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert args.func.__name__ == "_cmd_train"
+    assert (args.n_steps, args.batch_size) == (best.user_attrs["n_steps"],
+                                               best.user_attrs["batch_size"])
+    assert (args.n_epochs, args.width) == (best.params["n_epochs"], best.params["width"])
+    assert args.delta == pytest.approx(best.params["delta"], abs=1e-3)
+    assert args.timesteps == 128 and args.max_steps == 5 and args.n_envs == 1
     assert (run_dir / "optimization_history.png").stat().st_size > 0
     assert (run_dir / "param_importances.png").stat().st_size > 0
     assert study.user_attrs["budget"] == 128 and study.user_attrs["env_id"] == ENV
