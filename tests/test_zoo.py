@@ -159,3 +159,24 @@ def test_callback_without_any_folder_says_so(tmp_path: Path) -> None:
     model.set_logger(Logger(folder=None, output_formats=[]))
     with pytest.raises(ValueError, match="pass snapshot_dir"):
         model.learn(64, callback=SelfPlayCallback())
+
+
+def test_eval_env_keeps_its_fixed_opponent_while_self_play_trains(tmp_path: Path) -> None:
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_selfplay.callbacks import SelfPlayCallback
+
+    model = _view_model(tmp_path)
+    eval_env = make_vec_env(ENV, n_envs=1, seed=1,
+                            env_kwargs={"max_steps": 5, "opponent": "zero"})
+    evaluation = EvalCallback(eval_env, eval_freq=64, n_eval_episodes=2, verbose=0,
+                              log_path=str(tmp_path / "eval"))
+    selfplay = SelfPlayCallback(str(tmp_path / "store"))
+    model.learn(192, callback=[selfplay, evaluation])
+    assert evaluation.evaluations_timesteps == [64, 128, 192]  # every evaluation returned
+    assert [len(x) for x in evaluation.evaluations_length] == [2, 2, 2]
+    # the training envs play snapshots; the eval env still plays the fixed opponent
+    assert model.get_env().get_attr("opponent_source") == [str(tmp_path / "store")]
+    assert eval_env.get_attr("opponent_source") == ["zero"]
+    assert eval_env.get_attr("opponent")[0].name == "zero"
