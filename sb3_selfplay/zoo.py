@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import runpy
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
-__all__ = ["SCRIPTS", "apply_trial_params", "main", "register", "run_folder",
-           "sample_selfplay_ppo_params"]
+__all__ = ["SCRIPTS", "apply_trial_params", "convert_selfplay_params", "main", "register",
+           "run_folder", "sample_selfplay_ppo_params"]
 
 SCRIPTS = ("train", "enjoy", "record_video", "record_training")
 """rl-zoo3 scripts ``python -m sb3_selfplay.zoo`` runs."""
@@ -123,14 +124,44 @@ def sample_selfplay_ppo_params(trial: Any, n_actions: int, n_envs: int,
     :param n_timesteps: the trial's budget (caps the rollout length); default 1e6.
     :return: keyword arguments for the algorithm.
     """
-    from .presets import policy_kwargs
     from .tune import sample_params
 
     params = sample_params(trial, int(n_timesteps or 1_000_000), n_envs=n_envs, max_pool=1)
-    kwargs = policy_kwargs("recurrentppo" if recurrent else "ppo", params.width)
-    return dict(learning_rate=params.learning_rate, n_steps=params.n_steps,
-                batch_size=params.batch_size, n_epochs=params.n_epochs,
-                policy_kwargs=kwargs)
+    return _ppo_kwargs(params.learning_rate, params.n_steps, params.batch_size, params.n_epochs,
+                       params.width, recurrent)
+
+
+def _ppo_kwargs(learning_rate: float, n_steps: int, batch_size: int, n_epochs: int, width: int,
+                recurrent: bool) -> dict[str, Any]:
+    from .presets import policy_kwargs
+
+    return dict(learning_rate=learning_rate, n_steps=n_steps, batch_size=batch_size,
+                n_epochs=n_epochs,
+                policy_kwargs=policy_kwargs("recurrentppo" if recurrent else "ppo", width))
+
+
+def convert_selfplay_params(params: dict[str, Any], recurrent: bool = False) -> dict[str, Any]:
+    """The PPO arguments of a trial sampled by :func:`sample_selfplay_ppo_params` (rl-zoo3's
+    ``--storage ... --study-name ... --trial-id N`` converts a stored trial with this).
+
+    The minibatch is the sampled power of two, capped at ``n_steps`` (the trial capped it at
+    ``n_steps * n_envs``; the trial's ``batch_size`` user attribute has the exact value).
+    δ, the annealing length and the snapshot interval are not PPO arguments: give them to
+    ``SelfPlayCallback`` in the hyperparameter file (a warning lists them).
+
+    :param params: the trial's parameters.
+    :param recurrent: RecurrentPPO ``policy_kwargs``.
+    :return: keyword arguments for the algorithm.
+    """
+    n_steps = 2 ** int(params["n_steps_pow"])
+    batch_size = min(2 ** int(params["batch_size_pow"]), n_steps)
+    left = {key: params[key] for key in SELFPLAY_KEYS if key in params}
+    if left:
+        warnings.warn("rl-zoo3 --trial-id applies the trial's PPO settings only; set these in "
+                      f"SelfPlayCallback's entry of the hyperparameter file: {left} "
+                      "(anneal_timesteps = anneal_fraction * n_timesteps)", stacklevel=2)
+    return _ppo_kwargs(float(params["learning_rate"]), n_steps, batch_size,
+                       int(params["n_epochs"]), int(params["width"]), recurrent)
 
 
 def _dispatcher(algo: str, original: Any) -> Any:
@@ -150,8 +181,21 @@ def _dispatcher(algo: str, original: Any) -> Any:
     return sample
 
 
+def _converter(algo: str, original: Any) -> Any:
+    """A converter that handles our trials' parameters and passes others to ``original``."""
+
+    def convert(params: dict[str, Any]) -> dict[str, Any]:
+        if "anneal_fraction" in params and "n_steps_pow" in params:
+            return convert_selfplay_params(params, recurrent=algo == "ppo_lstm")
+        return original(params)
+
+    setattr(convert, _MARK, original)
+    return convert
+
+
 def register() -> bool:
-    """Register the self-play sampler with rl-zoo3 (idempotent).
+    """Register the self-play sampler (and its parameter converter, for ``--trial-id``) with
+    rl-zoo3 (idempotent).
 
     Called by ``import sb3_selfplay`` when ``rl_zoo3`` is already imported (as under
     ``python -m rl_zoo3.train --gym-packages sb3_selfplay``); call it yourself otherwise.
@@ -162,10 +206,13 @@ def register() -> bool:
         from rl_zoo3 import hyperparams_opt
     except ImportError:
         return False
-    table = hyperparams_opt.HYPERPARAMS_SAMPLER
+    samplers = hyperparams_opt.HYPERPARAMS_SAMPLER
+    converters = hyperparams_opt.HYPERPARAMS_CONVERTER
     for algo in ("ppo", "ppo_lstm"):
-        if algo in table and not hasattr(table[algo], _MARK):
-            table[algo] = _dispatcher(algo, table[algo])
+        if algo in samplers and not hasattr(samplers[algo], _MARK):
+            samplers[algo] = _dispatcher(algo, samplers[algo])
+        if algo in converters and not hasattr(converters[algo], _MARK):
+            converters[algo] = _converter(algo, converters[algo])
     return True
 
 

@@ -111,6 +111,20 @@ def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) ->
         assert list(folder.glob("v*.safetensors"))
     assert list((tmp_path / "logs" / "ppo").glob("report_*.csv"))  # pandas was there
 
+    # train with a stored trial's settings (rl-zoo3 skips --trial-id 0, so take trial 1)
+    out = _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
+                "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"),
+                "-f", "best", "-n", "64", "--storage", str(storage), "--study-name", "zoo",
+                "--trial-id", "1", "--hyperparams", "n_envs:1", *TINY_ENV[:2]], tmp_path)
+    assert "set these in SelfPlayCallback" in out  # says which settings it could not apply
+    import yaml
+
+    # rl-zoo3 dumps an OrderedDict (a file this test's own run wrote)
+    saved = dict(yaml.load((tmp_path / "best" / "ppo" / f"{FOLDER}_1" / FOLDER /
+                            "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert saved["n_steps"] == study.trials[1].user_attrs["n_steps"]
+    assert saved["learning_rate"] == study.trials[1].params["learning_rate"]
+
 
 def test_other_env_ids_keep_rl_zoo3s_sampler() -> None:
     from rl_zoo3 import hyperparams_opt
