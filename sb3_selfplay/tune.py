@@ -517,7 +517,10 @@ def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
         print(f"trial {trial.number} {trial.state.name.lower()}{value} "
               f"({len(study.trials)} trials in the study)", flush=True)
 
-    study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True)
+    # a trial that breaks (NaN in training, a bad setting) is marked FAIL with its reason and
+    # the study goes on; anything else (Ctrl-C, a bug) stops this worker
+    study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True,
+                   catch=(ValueError, RuntimeError, FloatingPointError))
     return study
 
 
