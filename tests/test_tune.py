@@ -249,3 +249,22 @@ def test_reference_joins_the_panel_on_the_other_role(tmp_path: Path) -> None:
                             reference=str(ZOO_DIR / KICKER))
     with pytest.raises(ValueError, match="needs a keeper"):
         tune.SelfPlayObjective(wrong, trainer_cls=object)
+
+
+def test_a_failing_trial_is_recorded_and_the_study_goes_on(tmp_path: Path) -> None:
+    class Diverges:  # a trainer whose training breaks, as a NaN in PPO's loss does
+        def __init__(self, *args, **kwargs) -> None:
+            self.members = []
+
+        def learn(self, timesteps: int) -> None:
+            raise ValueError("Expected parameter loc to satisfy the constraint Real()")
+
+        def close(self) -> None:
+            self.closed = True
+
+    config = tune.TuneConfig(ENV, tmp_path, budget=128, reports=1, n_envs=1)
+    study = tune.run_study(config, 2, None, "s", tune.make_pruner("none"), trainer_cls=Diverges)
+    assert [t.state for t in study.trials] == [TrialState.FAIL] * 2
+    lines: list[str] = []
+    tune.summarize(study, tmp_path, print_fn=lines.append)
+    assert "2 trials (2 fail)" in lines[0]
