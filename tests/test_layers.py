@@ -102,7 +102,7 @@ def test_install_requires_is_what_the_library_imports():
               for name, value in config["options.extras_require"].items()}
     distributions = importlib.metadata.packages_distributions()
     #: imports the library makes only inside the functions that need them, behind an extra
-    optional = {"matplotlib": "plot", "optuna": "tune", "rl_zoo3": "zoo"}
+    optional = {"matplotlib": "plot", "optuna": "tune", "sqlalchemy": "tune", "rl_zoo3": "zoo"}
     imported = set()
     for module in _imported_modules(REPO / "sb3_selfplay") | _imported_modules(REPO / "envs"):
         # a module may be shipped by several distributions (mujoco: mujoco, mujoco-studio)
