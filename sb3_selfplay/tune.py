@@ -28,7 +28,7 @@ import socket
 import sys
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -316,7 +316,6 @@ class TuneConfig:
     max_steps: int | None = None
     reference: str | None = None
     seed: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def short_id(self) -> str:
@@ -393,12 +392,9 @@ class SelfPlayObjective:
         self.n_envs = config.n_envs or self._preset_n_envs()
 
     def _preset_n_envs(self) -> int:
-        try:
-            from .presets import preset
+        from .presets import preset
 
-            return int(preset(self.config.env_id, self.config.algo).get("n_envs", 1))
-        except ImportError:
-            return 1
+        return int(preset(self.config.env_id, self.config.algo)["n_envs"])
 
     def evaluate(self, snapshot: str | Path) -> tuple[float, dict[str, float]]:
         """Win rate of a snapshot against every panel player.
@@ -447,14 +443,15 @@ class SelfPlayObjective:
                 trainer.learn(step)
                 rates: list[float] = []
                 detail: dict[str, float] = {}
-                for member in self._scored_members(trainer):
+                scored = self._scored_members(trainer)
+                for member in scored:
                     if member.latest_snapshot is None:
                         raise RuntimeError(f"trial {trial.number}: member {member.name} has "
                                            "no snapshot to evaluate")
                     rate, per_player = self.evaluate(member.latest_snapshot)
                     rates.append(rate)
                     for name, r in per_player.items():
-                        detail[name] = detail.get(name, 0.0) + r / len(trainer.members)
+                        detail[name] = detail.get(name, 0.0) + r / len(scored)
                 value = sum(rates) / len(rates)
                 trial.report(value, step=step)
                 shown = ", ".join(f"{n} {r:.2f}" for n, r in detail.items())
