@@ -15,8 +15,9 @@ snapshot store, and ``python -m sb3_selfplay.zoo`` for the rl-zoo3 scripts that 
   (``<optimization-log-path or experiment folder>/trial_<N>/snapshots``), elsewhere the SB3
   logger's folder.
 * ``python -m sb3_selfplay.zoo record_video --algo ppo --env sb3_selfplay/SumoAnts-v0 -f logs``
-  imports :mod:`sb3_selfplay` first, then runs rl-zoo3's script unchanged (``train``,
-  ``enjoy``, ``record_video``, ``record_training`` work the same way).
+  imports :mod:`sb3_selfplay` first, then runs rl-zoo3's script unchanged (``train`` and
+  ``enjoy`` work the same way). Not ``record_training``: it starts ``python -m
+  rl_zoo3.record_video`` in child processes, which do not import :mod:`sb3_selfplay`.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from typing import Any
 __all__ = ["SCRIPTS", "apply_trial_params", "convert_selfplay_params", "main", "register",
            "run_folder", "sample_selfplay_ppo_params"]
 
-SCRIPTS = ("train", "enjoy", "record_video", "record_training")
+SCRIPTS = ("train", "enjoy", "record_video")
 """rl-zoo3 scripts ``python -m sb3_selfplay.zoo`` runs."""
 
 NAMESPACE = "sb3_selfplay/"
