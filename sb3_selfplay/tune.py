@@ -15,7 +15,8 @@ is Optuna's journal file storage (for a shared filesystem, no database server).
 The search space (:func:`sample_params`) covers PPO (learning rate, rollout length, minibatch
 size, epochs, network width) and self-play (delta, annealing length, snapshot interval, pool
 size). One trial costs ``budget`` environment steps in total: a pool of K members trains each
-member for ``budget // K`` steps, so pools compete at equal cost.
+member for ``budget // K`` steps (``budget // 2K`` in asymmetric games, where both roles train),
+so pools compete at equal cost.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import socket
 import sys
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -223,14 +224,29 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
         kwargs = dict(heartbeat_interval=60, grace_period=180,
                       engine_kwargs={"pool_pre_ping": True})
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(spec, **kwargs)
+        return _open_rdb(spec, kwargs)
     except ImportError as exc:
         raise StorageError(f"storage {spec!r}: missing database driver ({exc})") from None
     except Exception as exc:  # sqlalchemy.exc.OperationalError, ArgumentError, ...
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise StorageError(f"cannot open storage {spec!r}: {first}") from None
+
+
+def _open_rdb(url: str, kwargs: dict[str, Any], attempts: int = 3) -> optuna.storages.RDBStorage:
+    """Open an RDB storage. Workers that start together on a fresh database race to create
+    Optuna's tables; the loser sees a unique-key violation, and on the next attempt the tables
+    exist."""
+    from sqlalchemy.exc import IntegrityError, ProgrammingError
+
+    for attempt in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return optuna.storages.RDBStorage(url, **kwargs)
+        except (IntegrityError, ProgrammingError):
+            if attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 def _postgres_driver(spec: str) -> str:
@@ -300,7 +316,6 @@ class TuneConfig:
     max_steps: int | None = None
     reference: str | None = None
     seed: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def short_id(self) -> str:
@@ -333,13 +348,23 @@ def _load_panel(config: TuneConfig) -> dict[str, Any]:
     """The fixed players: ``zero``, ``random`` and the reference agent if given."""
     panel: dict[str, Any] = {name: name for name in PANEL}
     if config.reference:
-        from .reference import load_reference_agent
+        from .envs import GAMES
+        from .reference import ZOO_FILES, load_reference_agent
 
         seat = _learner_seat(config.game, config.role)
         other = None if seat == "alternate" else 1 - int(seat)
         path = Path(config.reference)
         if not path.is_file():
             raise FileNotFoundError(f"--reference: file {str(path)!r} does not exist")
+        released_game, released_seat = ZOO_FILES.get(path.name, (config.game, None))
+        if released_game != config.game:
+            raise ValueError(f"--reference {path.name} was released for {released_game}, "
+                             f"not {config.game}")
+        if other is not None and released_seat is not None and released_seat != other:
+            roles = GAMES[config.game][0].roles
+            raise ValueError(f"--reference {path.name} plays the {roles[released_seat]}; the "
+                             f"panel needs a {roles[other]} to play against the "
+                             f"{roles[int(seat)]} of {config.env_id}")
         panel[f"ref:{path.stem}"] = load_reference_agent(path, config.game, other)
     return panel
 
@@ -367,12 +392,9 @@ class SelfPlayObjective:
         self.n_envs = config.n_envs or self._preset_n_envs()
 
     def _preset_n_envs(self) -> int:
-        try:
-            from .presets import preset
+        from .presets import preset
 
-            return int(preset(self.config.env_id, self.config.algo).get("n_envs", 1))
-        except ImportError:
-            return 1
+        return int(preset(self.config.env_id, self.config.algo)["n_envs"])
 
     def evaluate(self, snapshot: str | Path) -> tuple[float, dict[str, float]]:
         """Win rate of a snapshot against every panel player.
@@ -397,8 +419,10 @@ class SelfPlayObjective:
 
     def __call__(self, trial: optuna.Trial) -> float:
         config = self.config
-        params = sample_params(trial, config.budget, self.n_envs, config.max_pool)
-        per_member = max(config.budget // params.pool, 1)
+        # asymmetric games train both roles: the budget is shared by 2 * pool members
+        budget = config.budget // (1 if config.role is None else 2)
+        params = sample_params(trial, budget, self.n_envs, config.max_pool)
+        per_member = max(budget // params.pool, 1)
         trial_dir = config.run_dir / f"trial_{trial.number:04d}"
         trial.set_user_attr("run_dir", str(trial_dir))
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
@@ -419,14 +443,15 @@ class SelfPlayObjective:
                 trainer.learn(step)
                 rates: list[float] = []
                 detail: dict[str, float] = {}
-                for member in self._scored_members(trainer):
+                scored = self._scored_members(trainer)
+                for member in scored:
                     if member.latest_snapshot is None:
                         raise RuntimeError(f"trial {trial.number}: member {member.name} has "
                                            "no snapshot to evaluate")
                     rate, per_player = self.evaluate(member.latest_snapshot)
                     rates.append(rate)
                     for name, r in per_player.items():
-                        detail[name] = detail.get(name, 0.0) + r / len(trainer.members)
+                        detail[name] = detail.get(name, 0.0) + r / len(scored)
                 value = sum(rates) / len(rates)
                 trial.report(value, step=step)
                 shown = ", ".join(f"{n} {r:.2f}" for n, r in detail.items())
@@ -489,7 +514,10 @@ def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
         print(f"trial {trial.number} {trial.state.name.lower()}{value} "
               f"({len(study.trials)} trials in the study)", flush=True)
 
-    study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True)
+    # a trial that breaks (NaN in training, a bad setting) is marked FAIL with its reason and
+    # the study goes on; anything else (Ctrl-C, a bug) stops this worker
+    study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True,
+                   catch=(ValueError, RuntimeError, FloatingPointError))
     return study
 
 

@@ -120,7 +120,7 @@ def test_summary_without_enough_complete_trials(tmp_path: Path) -> None:
 def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     run_dir = tmp_path / "tune"
     status = main(["tune", ENV, "--trials", "2", "--budget", "128", "--reports", "2",
-                   "--max-steps", "20", "--run-dir", str(run_dir), *TINY])
+                   "--max-steps", "5", "--run-dir", str(run_dir), *TINY])
     out = capsys.readouterr().out
     assert status == 0
     study = optuna.load_study(study_name="tune-SumoAnts-v0",
@@ -139,6 +139,16 @@ def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     command = best.user_attrs["command"]
     assert command in out and command.startswith(f"sb3-selfplay train {ENV} --run-dir ")
     assert f"--n-steps {best.user_attrs['n_steps']}" in command
+    # the command is one the train subcommand accepts, with the trial's settings
+    from sb3_selfplay.cli import build_parser
+
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert args.func.__name__ == "_cmd_train"
+    assert (args.n_steps, args.batch_size) == (best.user_attrs["n_steps"],
+                                               best.user_attrs["batch_size"])
+    assert (args.n_epochs, args.width) == (best.params["n_epochs"], best.params["width"])
+    assert args.delta == pytest.approx(best.params["delta"], abs=1e-3)
+    assert args.timesteps == 128 and args.max_steps == 5 and args.n_envs == 1
     assert (run_dir / "optimization_history.png").stat().st_size > 0
     assert (run_dir / "param_importances.png").stat().st_size > 0
     assert study.user_attrs["budget"] == 128 and study.user_attrs["env_id"] == ENV
@@ -213,3 +223,48 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path: Path) -> 
     for folder in folders:
         assert (folder / "run.json").is_file()
     assert "pruned at 64 steps" in outputs["B"]
+
+
+_ZOO_CANDIDATES = (
+    [Path(os.environ["SB3_SELFPLAY_BANSAL_ZOO"])] if os.environ.get("SB3_SELFPLAY_BANSAL_ZOO")
+    else [Path(__file__).resolve().parents[2] / "shared/reference/bansal-zoo",
+          Path("/work/shared/reference/bansal-zoo")]
+)
+ZOO_DIR = next((p for p in _ZOO_CANDIDATES if p.is_dir()), _ZOO_CANDIDATES[0])
+KEEPER = "agent-zoo_kick-and-defend_defender_agent2_parameters-v1.pkl"
+KICKER = "agent-zoo_kick-and-defend_kicker_agent1_parameters-v1.pkl"
+
+
+@pytest.mark.skipif(not (ZOO_DIR / KEEPER).is_file(),
+                    reason=f"released agent zoo not found at {ZOO_DIR} "
+                           "(set SB3_SELFPLAY_BANSAL_ZOO)")
+def test_reference_joins_the_panel_on_the_other_role(tmp_path: Path) -> None:
+    config = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
+                             reference=str(ZOO_DIR / KEEPER))
+    objective = tune.SelfPlayObjective(config, trainer_cls=object)
+    assert list(objective.panel) == ["zero", "random", f"ref:{Path(KEEPER).stem}"]
+    assert objective.panel[f"ref:{Path(KEEPER).stem}"].seat == 1  # the keeper's seat
+    assert objective.seat == 0  # the learner kicks
+    wrong = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
+                            reference=str(ZOO_DIR / KICKER))
+    with pytest.raises(ValueError, match="needs a keeper"):
+        tune.SelfPlayObjective(wrong, trainer_cls=object)
+
+
+def test_a_failing_trial_is_recorded_and_the_study_goes_on(tmp_path: Path) -> None:
+    class Diverges:  # a trainer whose training breaks, as a NaN in PPO's loss does
+        def __init__(self, *args, **kwargs) -> None:
+            self.members = []
+
+        def learn(self, timesteps: int) -> None:
+            raise ValueError("Expected parameter loc to satisfy the constraint Real()")
+
+        def close(self) -> None:
+            self.closed = True
+
+    config = tune.TuneConfig(ENV, tmp_path, budget=128, reports=1, n_envs=1)
+    study = tune.run_study(config, 2, None, "s", tune.make_pruner("none"), trainer_cls=Diverges)
+    assert [t.state for t in study.trials] == [TrialState.FAIL] * 2
+    lines: list[str] = []
+    tune.summarize(study, tmp_path, print_fn=lines.append)
+    assert "2 trials (2 fail)" in lines[0]
