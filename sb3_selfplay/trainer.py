@@ -366,6 +366,8 @@ def _resolve_hyperparams(env_id: str, algo: str, overrides: dict[str, Any] | Non
     if values["vec_env"] not in ("dummy", "subproc"):
         raise TrainerError(f"vec_env must be 'dummy' or 'subproc', got {values['vec_env']!r}")
     rollout = int(values["n_steps"]) * int(values["n_envs"])
+    if (overrides or {}).get("batch_size") is None:  # the preset's batch fits any rollout
+        values["batch_size"] = min(int(values["batch_size"]), rollout)
     if int(values["batch_size"]) > rollout:
         raise TrainerError(f"batch_size {values['batch_size']} exceeds the rollout size "
                            f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})")
