@@ -143,3 +143,22 @@ def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
                           text=True, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "final snapshot of m1" in done.stdout
+
+
+def test_ctrl_c_checkpoints_where_training_stopped(tmp_path):
+    run = tmp_path / "run"
+    process = _start(run, "--checkpoint-every", "1000")  # no periodic checkpoint in this run
+    lines, saves = [], 0
+    assert process.stdout is not None
+    for line in process.stdout:
+        lines.append(line)
+        saves += line.startswith("saved snapshot")
+        if saves >= 4:
+            process.send_signal(signal.SIGINT)
+            break
+    out, _ = process.communicate(timeout=120)
+    assert process.returncode == 130, "".join(lines) + out
+    assert "continue with --resume" in out
+    state = json.loads((run / "checkpoints" / "m0" / "state.json").read_text())
+    assert state["num_timesteps"] >= 3 * ROLLOUT  # not the start-up checkpoint at 0
+    _check_store(run)

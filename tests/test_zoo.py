@@ -194,3 +194,22 @@ def test_eval_env_keeps_its_fixed_opponent_while_self_play_trains(tmp_path: Path
     assert model.get_env().get_attr("opponent_source") == [str(tmp_path / "store")]
     assert eval_env.get_attr("opponent_source") == ["zero"]
     assert eval_env.get_attr("opponent")[0].name == "zero"
+
+
+def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
+    """``-i`` reloads the model and learn() zeroes its timestep counter; alpha must not
+    restart at 1. The continued run anneals over 256 steps: after the first run's 128 steps,
+    alpha starts at 0.5."""
+    first = trained / "logs" / "ppo" / f"{FOLDER}_1" / f"{FOLDER}.zip"
+    conf = trained / "anneal256.yml"
+    conf.write_text((ROOT / "zoo_configs" / "ppo.yml").read_text()
+                    .replace("anneal_timesteps: 1000000", "anneal_timesteps: 256"))
+    out = _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
+                "sb3_selfplay", "--conf-file", str(conf), "-f", "logs", "-n", "64",
+                "-i", str(first), "--seed", "1", "--verbose", "1",
+                "--hyperparams", "n_envs:1", "n_steps:64", "batch_size:64", *TINY_ENV], trained)
+    alphas = [float(line.split("|")[2]) for line in out.splitlines()
+              if line.strip().startswith("|") and line.split("|")[1].strip() == "alpha"]
+    assert alphas, out[-3000:]
+    assert alphas[0] == pytest.approx(0.5)  # not 1: the schedule went on from step 128
+    assert (trained / "logs" / "ppo" / f"{FOLDER}_2" / "snapshots").is_dir()
