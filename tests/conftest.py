@@ -32,6 +32,19 @@ def normalized_pendulum():
     return make
 
 
+@pytest.fixture(scope="session")
+def offscreen_rendering() -> None:
+    """Skip when no offscreen OpenGL context (EGL by default) can be created here."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    try:
+        renderer = mujoco.Renderer(model, height=8, width=8)
+    except Exception as exc:  # no EGL/OSMesa device, missing libraries, ...
+        pytest.skip(f"offscreen MuJoCo rendering unavailable: {exc}")
+    renderer.close()
+
+
 @pytest.fixture()
 def counting_loads(monkeypatch) -> list[str]:
     """Paths passed to ``sb3_selfplay.store.load_snapshot`` during the test, in call order."""

@@ -39,16 +39,22 @@ def _start(run: Path, *extra: str) -> subprocess.Popen:
                             stderr=subprocess.STDOUT, text=True, env=env)
 
 
-def _kill_after_saves(process: subprocess.Popen, saves: int) -> list[str]:
-    """Read the trainer's output until it reports ``saves`` more snapshots, then SIGKILL it."""
+def _read_until_saves(process: subprocess.Popen, saves: int) -> list[str]:
+    """Read the trainer's output until it has reported ``saves`` snapshots."""
     lines, seen = [], 0
     assert process.stdout is not None
     for line in process.stdout:
         lines.append(line)
         seen += line.startswith("saved snapshot")
         if seen >= saves:
-            process.send_signal(signal.SIGKILL)
             break
+    return lines
+
+
+def _kill_after_saves(process: subprocess.Popen, saves: int) -> list[str]:
+    """Read the trainer's output until it reports ``saves`` more snapshots, then SIGKILL it."""
+    lines = _read_until_saves(process, saves)
+    process.send_signal(signal.SIGKILL)
     process.wait(timeout=120)
     assert process.returncode == -signal.SIGKILL, "".join(lines)
     return lines
@@ -116,16 +122,10 @@ def _worker_pids(parent: int) -> list[int]:
 def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
     run = tmp_path / "run"
     process = _start(run, "--pool", "2", "--workers", "2")
-    lines, saves = [], 0
-    assert process.stdout is not None
-    for line in process.stdout:
-        lines.append(line)
-        saves += line.startswith("saved snapshot")
-        if saves >= 4:
-            workers = _worker_pids(process.pid)
-            assert len(workers) == 2, lines
-            os.kill(workers[0], signal.SIGKILL)
-            break
+    lines = _read_until_saves(process, 4)
+    workers = _worker_pids(process.pid)
+    assert len(workers) == 2, lines
+    os.kill(workers[0], signal.SIGKILL)
     out, _ = process.communicate(timeout=180)  # never hangs on the dead worker's pipe
     lines.append(out)
     assert process.returncode == 2, "".join(lines)
@@ -148,14 +148,8 @@ def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
 def test_ctrl_c_checkpoints_where_training_stopped(tmp_path):
     run = tmp_path / "run"
     process = _start(run, "--checkpoint-every", "1000")  # no periodic checkpoint in this run
-    lines, saves = [], 0
-    assert process.stdout is not None
-    for line in process.stdout:
-        lines.append(line)
-        saves += line.startswith("saved snapshot")
-        if saves >= 4:
-            process.send_signal(signal.SIGINT)
-            break
+    lines = _read_until_saves(process, 4)
+    process.send_signal(signal.SIGINT)
     out, _ = process.communicate(timeout=120)
     assert process.returncode == 130, "".join(lines) + out
     assert "continue with --resume" in out

@@ -10,17 +10,6 @@ from sb3_selfplay.envs import make_game
 WIDTH, HEIGHT = 240, 180
 
 
-@pytest.fixture(scope="module")
-def offscreen_rendering() -> None:
-    """Skip when no offscreen OpenGL context (EGL by default) can be created here."""
-    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
-    try:
-        renderer = mujoco.Renderer(model, height=8, width=8)
-    except Exception as exc:  # no EGL/OSMesa device, missing libraries, ...
-        pytest.skip(f"offscreen MuJoCo rendering unavailable: {exc}")
-    renderer.close()
-
-
 def _reddish(image: np.ndarray) -> np.ndarray:
     """Pixels of agent 0's colour, (0.85, 0.35, 0.25) shaded."""
     r, g, b = (image[..., i].astype(int) for i in range(3))

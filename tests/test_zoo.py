@@ -61,18 +61,6 @@ def test_enjoy_headless(trained: Path) -> None:
     assert f"{FOLDER}.zip" in out
 
 
-@pytest.fixture()
-def offscreen_rendering() -> None:
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
-    try:
-        renderer = mujoco.Renderer(model, height=8, width=8)
-    except Exception as exc:  # no EGL/OSMesa device, missing libraries, ...
-        pytest.skip(f"offscreen MuJoCo rendering unavailable: {exc}")
-    renderer.close()
-
-
 def test_record_video_through_sb3_selfplay_zoo(trained: Path, offscreen_rendering) -> None:
     _run(["-m", "sb3_selfplay.zoo", "record_video", "--algo", "ppo", "--env", ENV,
           "-f", "logs", "-n", "8", "-o", "videos", "--env-kwargs", "max_steps:5"], trained)
