@@ -193,3 +193,15 @@ def test_lean_without_obs_stats(tmp_path):
     for raw in _raw(10, seed=9):
         expected, _ = snapshot.policy.predict(raw, deterministic=True)
         np.testing.assert_allclose(frozen.act(raw), expected, rtol=0, atol=1e-5)
+
+
+def test_loaded_policy_keeps_its_recorded_ortho_init(tmp_path):
+    """The rebuild skips the orthogonal init (the weights are overwritten), but the policy still
+    says what it was built with, so a snapshot of it records the same kwargs."""
+    store = SnapshotStore(tmp_path)
+    for ortho in (True, False):
+        policy = ActorCriticPolicy(OBS, ACT, lambda _: 0.0, ortho_init=ortho, net_arch=[8])
+        loaded = store.load(store.save(policy, timestep=0).path).policy
+        assert loaded.ortho_init is ortho
+        for key, value in policy.state_dict().items():
+            torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0)
