@@ -14,7 +14,9 @@ order alternates every round) so that drift and the load of the machine hit both
 
 The figure per configuration is the median over ``--repeats`` timed ``learn`` calls of
 ``--rollouts`` rollouts each (collection and update; a first untimed round warms up).
-Target: selfplay / zero >= 0.9 in every row.
+Target: selfplay / zero >= 0.9 in every row. Beside it, the ratio of CPU seconds per step (the
+trainer's and its workers', zero over selfplay, so 1 again means free): on a shared machine the
+wall-clock ratio moves with the other jobs, the CPU-time ratio much less.
 
 Also printed: the frozen opponent's forward (SB3's torch path against the numpy one), the size of
 one snapshot on disk per game and policy, and with ``--memory`` the peak RSS of the trainer and
@@ -119,16 +121,23 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
             store.save_model(models["selfplay"])
         callback = SelfPlayCallback(folder, delta=0.5)
 
+        cpu: dict[str, list[float]] = {config: [] for config in CONFIGS}
+
         def measure(config: str) -> float:
             model = models[config]
+            pids = [os.getpid(), *_worker_pids(model.get_env())]
+            cpu_start = sum(_cpu_seconds(pid) for pid in pids)
             with Stopwatch() as watch:
                 model.learn(steps, callback=callback if config == "selfplay" else None,
                             reset_num_timesteps=False)
+            cpu[config].append((sum(_cpu_seconds(pid) for pid in pids) - cpu_start) / steps)
             # the envs follow the store from the first call on; later calls continue the run
             callback.set_opponents = False
             return steps / watch.seconds
 
         interleaved(CONFIGS, measure, 1)  # warm-up round, not counted
+        for values in cpu.values():
+            values.clear()
         results = interleaved(CONFIGS, measure, args.repeats)
         versions = len(store.versions())
         for model in models.values():
@@ -140,6 +149,9 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "zero": median(results["zero"]),
         "ratio": median(ratios),
         "ratios": ratios,
+        # CPU time per step of the trainer and its workers: zero / selfplay, so that like the
+        # steps/s ratio 1 means free; less sensitive to the other jobs on a shared machine
+        "cpu_ratio": median(z / s for s, z in zip(cpu["selfplay"], cpu["zero"], strict=True)),
         "versions": versions,
     }
 
@@ -203,6 +215,14 @@ def _rss_kib(pid: int, field: str) -> int:
             if line.startswith(field + ":"):
                 return int(line.split()[1])
     return 0
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process (all its threads), from /proc (0 if gone)."""
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return 0.0
 
 
 def _worker_pids(venv: Any) -> list[int]:
@@ -300,7 +320,8 @@ def main(argv: list[str] | None = None) -> int:
           "figures move with the load, the ratio much less.")
     print(f"setup: {setup}\n", flush=True)
 
-    header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target"]
+    header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target",
+              "CPU-time ratio"]
     rows = []
     failed = 0
     for text in args.rows:
@@ -309,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         failed += verdict == "FAIL"
         rounds = " ".join(f"{r:.2f}" for r in result["ratios"])
         rows.append([text, f"{result['selfplay']:.0f}", f"{result['zero']:.0f}",
-                     f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}"])
+                     f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}",
+                     f"{result['cpu_ratio']:.3f}"])
         print(f"{text}: self-play {rows[-1][1]} steps/s, zero {rows[-1][2]} steps/s, "
               f"ratio {rows[-1][3]} ({verdict})", flush=True)
     print("\n" + text_table(header, rows))
