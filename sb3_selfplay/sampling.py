@@ -11,6 +11,7 @@ import logging
 import os
 import time
 import warnings
+import weakref
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -21,12 +22,49 @@ from gymnasium import spaces
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
 from sb3_selfplay.store import SnapshotError, SnapshotStore, snapshot_id
 
-__all__ = ["OpponentSampler", "validate_delta"]
+__all__ = ["OpponentSampler", "shared_cache", "validate_delta"]
 
 _logger = logging.getLogger(__name__)
 
 _RACY_NS = 2_000_000_000
 """Listings taken within this many ns of their folder's mtime are redone at the next reset."""
+
+
+_SHARED: list[tuple[spaces.Space, spaces.Space, OpponentCache, weakref.WeakKeyDictionary]] = []
+
+
+def shared_cache(
+    owner: object,
+    cache_size: int,
+    observation_space: spaces.Space,
+    action_space: spaces.Space,
+) -> OpponentCache:
+    """The process-wide :class:`~sb3_selfplay.opponents.OpponentCache` for these spaces.
+
+    The envs of a ``DummyVecEnv`` draw from the same store; one cache for all of them loads a
+    version once instead of once per env. Its size is the sum of the ``cache_size`` of its live
+    owners (so memory is bounded as with one cache each, and hits are more frequent).
+
+    :param owner: who asks (e.g. the view); it counts toward the size while it lives
+    :param cache_size: its share of the cache
+    :param observation_space: the seat's observation space
+    :param action_space: the seat's action space
+    :return: the shared cache
+    """
+    found = [
+        (cache, owners)
+        for obs_space, act_space, cache, owners in _SHARED
+        if obs_space == observation_space and act_space == action_space
+    ]
+    if found:
+        cache, owners = found[0]
+    else:
+        cache = OpponentCache(cache_size, observation_space, action_space)
+        owners = weakref.WeakKeyDictionary()
+        _SHARED.append((observation_space, action_space, cache, owners))
+    owners[owner] = int(cache_size)
+    cache.max_size = max(1, sum(owners.values()))
+    return cache
 
 
 def validate_delta(delta: float) -> float:
@@ -65,6 +103,8 @@ class OpponentSampler:
     :param deterministic: whether snapshot opponents act deterministically
     :param seed: seed of the generator used when :meth:`sample` gets no ``rng``, and of the
         random initial opponent
+    :param cache: load snapshots through this cache (e.g. :func:`shared_cache`) instead of an
+        own one of ``cache_size``
     """
 
     def __init__(
@@ -79,6 +119,7 @@ class OpponentSampler:
         names: Iterable[str] | None = None,
         deterministic: bool = False,
         seed: int | None = None,
+        cache: OpponentCache | None = None,
     ) -> None:
         self.store = SnapshotStore(root)
         self._delta = validate_delta(delta)
@@ -91,7 +132,9 @@ class OpponentSampler:
             if not self.names:
                 raise ValueError("OpponentSampler: names must not be empty (use None for all)")
         self.deterministic = bool(deterministic)
-        self.cache = OpponentCache(cache_size, observation_space, action_space)
+        if cache is None:
+            cache = OpponentCache(cache_size, observation_space, action_space)
+        self.cache = cache
         try:
             self.initial_opponent: Opponent = make_opponent(
                 initial_opponent,

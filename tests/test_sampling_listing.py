@@ -127,3 +127,39 @@ def test_removed_folder_and_bad_files(tmp_path):
         path.unlink()
     (tmp_path / "main").rmdir()
     assert sampler.pool() == {}
+
+
+def test_views_of_one_process_share_one_cache(tmp_path, counting_loads):
+    from sb3_selfplay.sampling import shared_cache
+    from sb3_selfplay.view import SelfPlayEnv
+
+    probe = SelfPlayEnv("sumo-ants", opponent="zero")
+    store = SnapshotStore(tmp_path)
+    policy = ActorCriticPolicy(
+        probe.observation_space, probe.action_space, lambda _: 3e-4, net_arch=[4]
+    )
+    for _ in range(3):
+        store.save(policy, timestep=0)
+    envs = [
+        SelfPlayEnv("sumo-ants", opponent=str(tmp_path), delta=0.0, cache_size=2) for _ in range(3)
+    ]
+    caches = {id(env._sampler.cache) for env in envs}
+    assert len(caches) == 1
+    cache = envs[0]._sampler.cache
+    assert cache.max_size == 6  # 3 views x 2
+    for seed in range(12):
+        for env in envs:
+            env.reset(seed=seed)
+            env.step(env.action_space.sample())
+    assert len(counting_loads) == 3  # each version loaded once for all three envs
+    names = {env.opponent.name for env in envs}
+    assert names <= {f"main/v{v:08d}" for v in (1, 2, 3)}
+    # an env that re-points its opponents keeps its share; one that is gone gives it back
+    envs[0].set_opponent_source(str(tmp_path))
+    assert envs[0]._sampler.cache is cache and cache.max_size == 6
+    del envs[1:], env
+    import gc
+
+    gc.collect()
+    assert shared_cache(probe, 2, envs[0].observation_space, envs[0].action_space) is cache
+    assert cache.max_size == 4  # envs[0] and probe
