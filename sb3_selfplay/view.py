@@ -17,7 +17,7 @@ import numpy as np
 
 from .envs import GAMES, TwoPlayerGame
 from .opponents import Opponent, RandomOpponent, make_opponent
-from .sampling import OpponentSampler
+from .sampling import OpponentSampler, shared_cache
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 
@@ -66,7 +66,8 @@ class SelfPlayEnv(gymnasium.Env):
     :param initial_opponent: who plays while a snapshot directory is still empty.
     :param pool: restrict a snapshot directory to these member names (ensemble pool).
     :param opponent_deterministic: frozen opponents play their mean action.
-    :param cache_size: snapshots kept loaded by this env's sampler.
+    :param cache_size: snapshots kept loaded for this env's sampler (the views of one process
+        share one cache, the sum of their sizes).
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
     """
@@ -138,7 +139,8 @@ class SelfPlayEnv(gymnasium.Env):
                 source, delta=self.delta, initial_opponent=self.initial_opponent,
                 cache_size=self.cache_size, observation_space=obs_space,
                 action_space=act_space, names=self.pool,
-                deterministic=self.opponent_deterministic)
+                deterministic=self.opponent_deterministic,
+                cache=shared_cache(self, self.cache_size, obs_space, act_space))
             self._fixed_opponent = None
         else:
             self._fixed_opponent = make_opponent(source, obs_space, act_space,
