@@ -92,11 +92,11 @@ class Row:
         return f"{self.game}/{self.algo}/{self.vec}"
 
 
-def make_model(row: Row, args: argparse.Namespace, seed: int = 0) -> Any:
+def make_model(row: Row, args: argparse.Namespace, seed: int = 0, opponent: str = "zero") -> Any:
     """A fresh model on a fresh ``VecNormalize`` env of the row (zero opponent to start)."""
     vec_cls = SubprocVecEnv if row.vec == "subproc" else DummyVecEnv
     venv = make_vec_env(GAMES[row.game], n_envs=args.n_envs, seed=seed, vec_env_cls=vec_cls,
-                        env_kwargs={"opponent": "zero"})
+                        env_kwargs={"opponent": opponent})
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
     common = dict(n_steps=args.n_steps, batch_size=min(args.batch_size, args.n_steps * args.n_envs),
                   n_epochs=args.n_epochs, learning_rate=3e-4, gae_lambda=0.95, ent_coef=0.0,
@@ -115,13 +115,17 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
     """
     steps = args.rollouts * args.n_steps * args.n_envs
     with tempfile.TemporaryDirectory(prefix="selfplay_cost_") as folder:
-        models = {config: make_model(row, args) for config in CONFIGS}
+        configs = (*CONFIGS, "random") if args.random else CONFIGS
+        models = {
+            config: make_model(row, args, opponent="random" if config == "random" else "zero")
+            for config in configs
+        }
         store = SnapshotStore(folder)
         for _ in range(args.prefill):
             store.save_model(models["selfplay"])
         callback = SelfPlayCallback(folder, delta=0.5)
 
-        cpu: dict[str, list[float]] = {config: [] for config in CONFIGS}
+        cpu: dict[str, list[float]] = {config: [] for config in configs}
 
         def measure(config: str) -> float:
             model = models[config]
@@ -135,10 +139,10 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
             callback.set_opponents = False
             return steps / watch.seconds
 
-        interleaved(CONFIGS, measure, 1)  # warm-up round, not counted
+        interleaved(configs, measure, 1)  # warm-up round, not counted
         for values in cpu.values():
             values.clear()
-        results = interleaved(CONFIGS, measure, args.repeats)
+        results = interleaved(configs, measure, args.repeats)
         versions = len(store.versions())
         for model in models.values():
             model.get_env().close()
@@ -149,6 +153,8 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "zero": median(results["zero"]),
         "ratio": median(ratios),
         "ratios": ratios,
+        "random_ratio": median(s / r for s, r in zip(results["selfplay"], results["random"],
+                                                     strict=True)) if args.random else None,
         # CPU time per step of the trainer and its workers: zero / selfplay, so that like the
         # steps/s ratio 1 means free; less sensitive to the other jobs on a shared machine
         "cpu_ratio": median(z / s for s, z in zip(cpu["selfplay"], cpu["zero"], strict=True)),
@@ -291,6 +297,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--prefill", type=int, default=40,
                         help="snapshot versions written before timing (cache size is 16)")
     parser.add_argument("--torch-threads", type=positive_int, default=1)
+    parser.add_argument("--random", action="store_true",
+                        help="also time a uniformly random opponent without callback: "
+                             "selfplay/random separates the machinery's cost from the "
+                             "physics of a moving opponent")
     parser.add_argument("--no-forward", dest="forward", action="store_false",
                         help="skip the opponent-forward timing")
     parser.add_argument("--memory", action="store_true",
@@ -321,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"setup: {setup}\n", flush=True)
 
     header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target",
-              "CPU-time ratio"]
+              "CPU-time ratio"] + (["selfplay/random"] if args.random else [])
     rows = []
     failed = 0
     for text in args.rows:
@@ -331,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
         rounds = " ".join(f"{r:.2f}" for r in result["ratios"])
         rows.append([text, f"{result['selfplay']:.0f}", f"{result['zero']:.0f}",
                      f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}",
-                     f"{result['cpu_ratio']:.3f}"])
+                     f"{result['cpu_ratio']:.3f}"]
+                    + ([f"{result['random_ratio']:.3f}"] if args.random else []))
         print(f"{text}: self-play {rows[-1][1]} steps/s, zero {rows[-1][2]} steps/s, "
               f"ratio {rows[-1][3]} ({verdict})", flush=True)
     print("\n" + text_table(header, rows))
