@@ -270,12 +270,12 @@ def bench_memory(row: Row, args: argparse.Namespace) -> list[str]:
     model.get_env().close()
     trainer_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     samples = probe.samples
-    quarter = samples[max(len(samples) // 4 - 1, 0)]
+    half = samples[max(len(samples) // 2 - 1, 0)]  # the caches are full by then
     last = samples[-1]
     mib = 1024.0
-    return [row.label, str(versions), f"{quarter[1] / mib:.0f}", f"{last[1] / mib:.0f}",
+    return [row.label, str(versions), f"{half[1] / mib:.0f}", f"{last[1] / mib:.0f}",
             f"{trainer_peak / mib:.0f}",
-            f"{quarter[2] / mib:.0f}" if pids else "-", f"{last[2] / mib:.0f}" if pids else "-",
+            f"{half[2] / mib:.0f}" if pids else "-", f"{last[2] / mib:.0f}" if pids else "-",
             f"{worker_peak / mib:.0f}" if pids else "-"]
 
 
@@ -358,13 +358,14 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + text_table(sheader, sizes))
     sections.append(("Snapshot size per version", sheader, sizes))
     if args.memory:
-        mheader = ["row", "snapshots", "trainer RSS at 1/4 MiB", "trainer RSS at end MiB",
-                   "trainer peak MiB", "workers RSS at 1/4 MiB", "workers RSS at end MiB",
-                   "workers peak MiB"]
+        mheader = ["row", "snapshots", "trainer RSS at 1/2 MiB", "trainer RSS at end MiB",
+                   "trainer peak so far MiB", "workers RSS at 1/2 MiB (sum)",
+                   "workers RSS at end MiB (sum)", "workers peak MiB (sum)"]
         mrows = []
         for text in args.memory_rows:
             mrows.append(bench_memory(Row.parse(text), args))
-            print("\n" + text_table(mheader, mrows), flush=True)
+            print(f"memory {text}: done", flush=True)
+        print("\n" + text_table(mheader, mrows), flush=True)
         sections.append((f"Memory over {args.memory_rollouts} rollouts of "
                          f"{args.memory_n_steps} steps (a snapshot each, delta 0)",
                          mheader, mrows))
