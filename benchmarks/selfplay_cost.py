@@ -14,7 +14,9 @@ order alternates every round) so that drift and the load of the machine hit both
 
 The figure per configuration is the median over ``--repeats`` timed ``learn`` calls of
 ``--rollouts`` rollouts each (collection and update; a first untimed round warms up).
-Target: selfplay / zero >= 0.9 in every row.
+Target: selfplay / zero >= 0.9 in every row. Beside it, the ratio of CPU seconds per step (the
+trainer's and its workers', zero over selfplay, so 1 again means free): on a shared machine the
+wall-clock ratio moves with the other jobs, the CPU-time ratio much less.
 
 Also printed: the frozen opponent's forward (SB3's torch path against the numpy one), the size of
 one snapshot on disk per game and policy, and with ``--memory`` the peak RSS of the trainer and
@@ -90,11 +92,11 @@ class Row:
         return f"{self.game}/{self.algo}/{self.vec}"
 
 
-def make_model(row: Row, args: argparse.Namespace, seed: int = 0) -> Any:
+def make_model(row: Row, args: argparse.Namespace, seed: int = 0, opponent: str = "zero") -> Any:
     """A fresh model on a fresh ``VecNormalize`` env of the row (zero opponent to start)."""
     vec_cls = SubprocVecEnv if row.vec == "subproc" else DummyVecEnv
     venv = make_vec_env(GAMES[row.game], n_envs=args.n_envs, seed=seed, vec_env_cls=vec_cls,
-                        env_kwargs={"opponent": "zero"})
+                        env_kwargs={"opponent": opponent})
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
     common = dict(n_steps=args.n_steps, batch_size=min(args.batch_size, args.n_steps * args.n_envs),
                   n_epochs=args.n_epochs, learning_rate=3e-4, gae_lambda=0.95, ent_coef=0.0,
@@ -113,23 +115,34 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
     """
     steps = args.rollouts * args.n_steps * args.n_envs
     with tempfile.TemporaryDirectory(prefix="selfplay_cost_") as folder:
-        models = {config: make_model(row, args) for config in CONFIGS}
+        configs = (*CONFIGS, "random") if args.random else CONFIGS
+        models = {
+            config: make_model(row, args, opponent="random" if config == "random" else "zero")
+            for config in configs
+        }
         store = SnapshotStore(folder)
         for _ in range(args.prefill):
             store.save_model(models["selfplay"])
         callback = SelfPlayCallback(folder, delta=0.5)
 
+        cpu: dict[str, list[float]] = {config: [] for config in configs}
+
         def measure(config: str) -> float:
             model = models[config]
+            pids = [os.getpid(), *_worker_pids(model.get_env())]
+            cpu_start = sum(_cpu_seconds(pid) for pid in pids)
             with Stopwatch() as watch:
                 model.learn(steps, callback=callback if config == "selfplay" else None,
                             reset_num_timesteps=False)
+            cpu[config].append((sum(_cpu_seconds(pid) for pid in pids) - cpu_start) / steps)
             # the envs follow the store from the first call on; later calls continue the run
             callback.set_opponents = False
             return steps / watch.seconds
 
-        interleaved(CONFIGS, measure, 1)  # warm-up round, not counted
-        results = interleaved(CONFIGS, measure, args.repeats)
+        interleaved(configs, measure, 1)  # warm-up round, not counted
+        for values in cpu.values():
+            values.clear()
+        results = interleaved(configs, measure, args.repeats)
         versions = len(store.versions())
         for model in models.values():
             model.get_env().close()
@@ -140,6 +153,11 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "zero": median(results["zero"]),
         "ratio": median(ratios),
         "ratios": ratios,
+        "random_ratio": median(s / r for s, r in zip(results["selfplay"], results["random"],
+                                                     strict=True)) if args.random else None,
+        # CPU time per step of the trainer and its workers: zero / selfplay, so that like the
+        # steps/s ratio 1 means free; less sensitive to the other jobs on a shared machine
+        "cpu_ratio": median(z / s for s, z in zip(cpu["selfplay"], cpu["zero"], strict=True)),
         "versions": versions,
     }
 
@@ -205,6 +223,14 @@ def _rss_kib(pid: int, field: str) -> int:
     return 0
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process (all its threads), from /proc (0 if gone)."""
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return 0.0
+
+
 def _worker_pids(venv: Any) -> list[int]:
     inner = venv.venv if isinstance(venv, VecNormalize) else venv
     return [p.pid for p in getattr(inner, "processes", [])]
@@ -244,12 +270,12 @@ def bench_memory(row: Row, args: argparse.Namespace) -> list[str]:
     model.get_env().close()
     trainer_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     samples = probe.samples
-    quarter = samples[max(len(samples) // 4 - 1, 0)]
+    half = samples[max(len(samples) // 2 - 1, 0)]  # the caches are full by then
     last = samples[-1]
     mib = 1024.0
-    return [row.label, str(versions), f"{quarter[1] / mib:.0f}", f"{last[1] / mib:.0f}",
+    return [row.label, str(versions), f"{half[1] / mib:.0f}", f"{last[1] / mib:.0f}",
             f"{trainer_peak / mib:.0f}",
-            f"{quarter[2] / mib:.0f}" if pids else "-", f"{last[2] / mib:.0f}" if pids else "-",
+            f"{half[2] / mib:.0f}" if pids else "-", f"{last[2] / mib:.0f}" if pids else "-",
             f"{worker_peak / mib:.0f}" if pids else "-"]
 
 
@@ -271,6 +297,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--prefill", type=int, default=40,
                         help="snapshot versions written before timing (cache size is 16)")
     parser.add_argument("--torch-threads", type=positive_int, default=1)
+    parser.add_argument("--random", action="store_true",
+                        help="also time a uniformly random opponent without callback: "
+                             "selfplay/random separates the machinery's cost from the "
+                             "physics of a moving opponent")
     parser.add_argument("--no-forward", dest="forward", action="store_false",
                         help="skip the opponent-forward timing")
     parser.add_argument("--memory", action="store_true",
@@ -300,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
           "figures move with the load, the ratio much less.")
     print(f"setup: {setup}\n", flush=True)
 
-    header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target"]
+    header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target",
+              "CPU-time ratio"] + (["selfplay/random"] if args.random else [])
     rows = []
     failed = 0
     for text in args.rows:
@@ -309,7 +340,9 @@ def main(argv: list[str] | None = None) -> int:
         failed += verdict == "FAIL"
         rounds = " ".join(f"{r:.2f}" for r in result["ratios"])
         rows.append([text, f"{result['selfplay']:.0f}", f"{result['zero']:.0f}",
-                     f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}"])
+                     f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}",
+                     f"{result['cpu_ratio']:.3f}"]
+                    + ([f"{result['random_ratio']:.3f}"] if args.random else []))
         print(f"{text}: self-play {rows[-1][1]} steps/s, zero {rows[-1][2]} steps/s, "
               f"ratio {rows[-1][3]} ({verdict})", flush=True)
     print("\n" + text_table(header, rows))
@@ -325,13 +358,14 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + text_table(sheader, sizes))
     sections.append(("Snapshot size per version", sheader, sizes))
     if args.memory:
-        mheader = ["row", "snapshots", "trainer RSS at 1/4 MiB", "trainer RSS at end MiB",
-                   "trainer peak MiB", "workers RSS at 1/4 MiB", "workers RSS at end MiB",
-                   "workers peak MiB"]
+        mheader = ["row", "snapshots", "trainer RSS at 1/2 MiB", "trainer RSS at end MiB",
+                   "trainer peak so far MiB", "workers RSS at 1/2 MiB (sum)",
+                   "workers RSS at end MiB (sum)", "workers peak MiB (sum)"]
         mrows = []
         for text in args.memory_rows:
             mrows.append(bench_memory(Row.parse(text), args))
-            print("\n" + text_table(mheader, mrows), flush=True)
+            print(f"memory {text}: done", flush=True)
+        print("\n" + text_table(mheader, mrows), flush=True)
         sections.append((f"Memory over {args.memory_rollouts} rollouts of "
                          f"{args.memory_n_steps} steps (a snapshot each, delta 0)",
                          mheader, mrows))

@@ -15,6 +15,7 @@ import logging
 import os
 import time
 import warnings
+import weakref
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -26,13 +27,50 @@ from sb3_selfplay.envs import unit_interval
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
 from sb3_selfplay.store import SnapshotError, SnapshotInfo, SnapshotStore, read_info, snapshot_id
 
-__all__ = ["OpponentSampler", "validate_delta", "validate_pool"]
+__all__ = ["OpponentSampler", "shared_cache", "validate_delta", "validate_pool"]
 
 _logger = logging.getLogger(__name__)
 
 _BAD_FILE_ERRORS = (SnapshotError, OSError, ValueError, RecursionError, OverflowError, MemoryError)
 _RACY_NS = 2_000_000_000
 """Listings taken within this many ns of their folder's mtime are redone at the next reset."""
+
+
+_SHARED: list[tuple[spaces.Space, spaces.Space, OpponentCache, weakref.WeakKeyDictionary]] = []
+
+
+def shared_cache(
+    owner: object,
+    cache_size: int,
+    observation_space: spaces.Space,
+    action_space: spaces.Space,
+) -> OpponentCache:
+    """The process-wide :class:`~sb3_selfplay.opponents.OpponentCache` for these spaces.
+
+    The envs of a ``DummyVecEnv`` draw from the same store; one cache for all of them loads a
+    version once instead of once per env. Its size is the sum of the ``cache_size`` of its live
+    owners (so memory is bounded as with one cache each, and hits are more frequent).
+
+    :param owner: who asks (e.g. the view); it counts toward the size while it lives
+    :param cache_size: its share of the cache
+    :param observation_space: the seat's observation space
+    :param action_space: the seat's action space
+    :return: the shared cache
+    """
+    found = [
+        (cache, owners)
+        for obs_space, act_space, cache, owners in _SHARED
+        if obs_space == observation_space and act_space == action_space
+    ]
+    if found:
+        cache, owners = found[0]
+    else:
+        cache = OpponentCache(cache_size, observation_space, action_space)
+        owners = weakref.WeakKeyDictionary()
+        _SHARED.append((observation_space, action_space, cache, owners))
+    owners[owner] = int(cache_size)
+    cache.max_size = max(1, sum(owners.values()))
+    return cache
 
 
 def validate_delta(delta: float) -> float:
@@ -104,6 +142,8 @@ class OpponentSampler:
         random initial opponent
     :param game: the game the opponents play; snapshots recorded for another game are skipped
         (``None``: do not check)
+    :param cache: load snapshots through this cache (e.g. :func:`shared_cache`) instead of an
+        own one of ``cache_size``
     """
 
     def __init__(
@@ -119,6 +159,7 @@ class OpponentSampler:
         deterministic: bool = False,
         seed: int | None = None,
         game: str | None = None,
+        cache: OpponentCache | None = None,
     ) -> None:
         self.store = SnapshotStore(root)
         self.game = game
@@ -132,7 +173,9 @@ class OpponentSampler:
                 f"OpponentSampler: deterministic must be a bool, got {deterministic!r}"
             )
         self.deterministic = bool(deterministic)
-        self.cache = OpponentCache(cache_size, observation_space, action_space)
+        if cache is None:
+            cache = OpponentCache(cache_size, observation_space, action_space)
+        self.cache = cache
         try:
             self.initial_opponent: Opponent = make_opponent(
                 initial_opponent,

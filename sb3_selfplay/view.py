@@ -18,7 +18,7 @@ import numpy as np
 from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
 from .registration import ENV_IDS, ViewSpec
-from .sampling import OpponentSampler, validate_pool
+from .sampling import OpponentSampler, shared_cache, validate_pool
 from .store import SnapshotInfo, read_info
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
@@ -54,7 +54,8 @@ class SelfPlayEnv(gymnasium.Env):
     :param initial_opponent: who plays while a snapshot directory is still empty.
     :param pool: restrict a snapshot directory to these member names (ensemble pool).
     :param opponent_deterministic: frozen opponents play their mean action.
-    :param cache_size: snapshots kept loaded by this env's sampler.
+    :param cache_size: snapshots kept loaded for this env's sampler (the views of one process
+        share one cache, the sum of their sizes).
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
     """
@@ -127,7 +128,8 @@ class SelfPlayEnv(gymnasium.Env):
                 source, delta=self.delta, initial_opponent=self.initial_opponent,
                 cache_size=self.cache_size, observation_space=obs_space,
                 action_space=act_space, names=self.pool,
-                deterministic=self.opponent_deterministic, game=self.game.name)
+                deterministic=self.opponent_deterministic, game=self.game.name,
+                cache=shared_cache(self, self.cache_size, obs_space, act_space))
             self._fixed_opponent = None
         else:
             if isinstance(source, (str, os.PathLike)) and os.path.isfile(source):
