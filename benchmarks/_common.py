@@ -65,8 +65,7 @@ def add_zoo_argument(parser: argparse.ArgumentParser) -> None:
         "--zoo",
         type=Path,
         default=default_zoo(),
-        help=f"folder holding the released parameter files (default: ${ZOO_ENV} or "
-        "%(default)s)",
+        help=f"folder holding the released parameter files (default: ${ZOO_ENV} or %(default)s)",
     )
 
 
@@ -218,8 +217,9 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
 def text_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
     """A plain aligned table for the terminal (first column left-aligned, the rest right)."""
     rows = [[str(cell) for cell in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h)
-              for i, h in enumerate(header)]
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
+    ]
 
     def line(cells: Sequence[str]) -> str:
         out = [cells[0].ljust(widths[0])]

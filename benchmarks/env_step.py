@@ -29,8 +29,7 @@ from sb3_selfplay.view import SelfPlayEnv
 TARGET = 1.3
 
 
-def bench_game(name: str, steps: int, blocks: int,
-               seed: int = 0) -> tuple[float, float, float]:
+def bench_game(name: str, steps: int, blocks: int, seed: int = 0) -> tuple[float, float, float]:
     """Median µs per agent step of the view and of ``frame_skip`` raw ``mj_step`` calls, and the
     median over blocks of their ratio.
 
@@ -41,8 +40,9 @@ def bench_game(name: str, steps: int, blocks: int,
     """
     # A long episode so that no reset falls inside a timed block; randomization 0 keeps every
     # episode the same.
-    env = SelfPlayEnv(game=name, opponent="zero", randomization=0.0, max_steps=10**9,
-                      **view_kwargs(name))
+    env = SelfPlayEnv(
+        game=name, opponent="zero", randomization=0.0, max_steps=10**9, **view_kwargs(name)
+    )
     game = env.game
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
@@ -66,7 +66,7 @@ def bench_game(name: str, steps: int, blocks: int,
         step, ctrl = env.step, raw.ctrl
         view_total = raw_total = 0.0
         for i, action in enumerate(actions):
-            for part in ((0, 1) if (i % 2 == 0) == view_first else (1, 0)):
+            for part in (0, 1) if (i % 2 == 0) == view_first else (1, 0):
                 if part == 0:
                     t0 = perf()
                     step(action)
@@ -93,8 +93,12 @@ def bench_game(name: str, steps: int, blocks: int,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="agent steps per timed block")
-    parser.add_argument("--blocks", type=int, default=10,
-                        help="timed blocks (each an episode segment from the same start)")
+    parser.add_argument(
+        "--blocks",
+        type=int,
+        default=10,
+        help="timed blocks (each an episode segment from the same start)",
+    )
     parser.add_argument("--games", nargs="*", default=list(GAMES), choices=list(GAMES))
     args = parser.parse_args(argv)
     print(f"machine: {machine_description()}")

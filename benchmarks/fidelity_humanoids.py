@@ -75,8 +75,13 @@ from sb3_selfplay.reference import load_reference_agent
 
 VARIANTS = ("spec", "modern", "cylinder", "ball", "hip")
 STANDING_Z = 1.0
-COLOURS = {"spec": "tab:blue", "modern": "tab:red", "cylinder": "tab:green", "ball": "tab:purple",
-           "hip": "tab:orange"}
+COLOURS = {
+    "spec": "tab:blue",
+    "modern": "tab:red",
+    "cylinder": "tab:green",
+    "ball": "tab:purple",
+    "hip": "tab:orange",
+}
 
 _Z = "agent-zoo_"
 CASES: dict[str, list[tuple[str, str | None, str | None]]] = {
@@ -90,19 +95,44 @@ CASES: dict[str, list[tuple[str, str | None, str | None]]] = {
         ("zero vs runner (seat 1)", None, _Z + "you-shall-not-pass_agent2_parameters-v1.pkl"),
     ],
     "sumo-humans": [
-        *[(f"v{k} (seat 0) vs zero", _Z + f"sumo_humans_agent_parameters-v{k}.pkl", None)
-          for k in (1, 2, 3)],
-        *[(f"v{a} vs v{b}", _Z + f"sumo_humans_agent_parameters-v{a}.pkl",
-           _Z + f"sumo_humans_agent_parameters-v{b}.pkl") for a, b in ((1, 2), (2, 3), (3, 1))],
+        *[
+            (f"v{k} (seat 0) vs zero", _Z + f"sumo_humans_agent_parameters-v{k}.pkl", None)
+            for k in (1, 2, 3)
+        ],
+        *[
+            (
+                f"v{a} vs v{b}",
+                _Z + f"sumo_humans_agent_parameters-v{a}.pkl",
+                _Z + f"sumo_humans_agent_parameters-v{b}.pkl",
+            )
+            for a, b in ((1, 2), (2, 3), (3, 1))
+        ],
     ],
     "kick-and-defend": [
-        *[(f"kicker v{k} vs zero", _Z + f"kick-and-defend_kicker_agent1_parameters-v{k}.pkl",
-           None) for k in (1, 2, 3)],
-        *[(f"zero vs keeper v{k}", None,
-           _Z + f"kick-and-defend_defender_agent2_parameters-v{k}.pkl") for k in (1, 2, 3)],
-        *[(f"kicker v{k} vs keeper v{k}",
-           _Z + f"kick-and-defend_kicker_agent1_parameters-v{k}.pkl",
-           _Z + f"kick-and-defend_defender_agent2_parameters-v{k}.pkl") for k in (1, 2, 3)],
+        *[
+            (
+                f"kicker v{k} vs zero",
+                _Z + f"kick-and-defend_kicker_agent1_parameters-v{k}.pkl",
+                None,
+            )
+            for k in (1, 2, 3)
+        ],
+        *[
+            (
+                f"zero vs keeper v{k}",
+                None,
+                _Z + f"kick-and-defend_defender_agent2_parameters-v{k}.pkl",
+            )
+            for k in (1, 2, 3)
+        ],
+        *[
+            (
+                f"kicker v{k} vs keeper v{k}",
+                _Z + f"kick-and-defend_kicker_agent1_parameters-v{k}.pkl",
+                _Z + f"kick-and-defend_defender_agent2_parameters-v{k}.pkl",
+            )
+            for k in (1, 2, 3)
+        ],
     ],
 }
 
@@ -136,8 +166,10 @@ def body_inertials(body: BodyModel, variant: str) -> dict[str, np.ndarray]:
         _capsule_to_cylinder(spec)
     model = spec.compile()
     ids = np.flatnonzero(model.body_rootid == model.body("torso").id)
-    return {name: getattr(model, name)[ids].copy()
-            for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat")}
+    return {
+        name: getattr(model, name)[ids].copy()
+        for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat")
+    }
 
 
 def apply_variant(game, variant: str) -> None:
@@ -188,8 +220,7 @@ def _game(name: str, variant: str):
 def _player(zoo: str, file: str | None, game: str, seat: int):
     if file is None:
         return None
-    return cached(("agent", file, seat),
-                  lambda: load_reference_agent(Path(zoo) / file, game, seat))
+    return cached(("agent", file, seat), lambda: load_reference_agent(Path(zoo) / file, game, seat))
 
 
 @dataclass(frozen=True)
@@ -234,12 +265,14 @@ def play(task: Task) -> tuple[Task, dict]:
         for seat in (0, 1):
             heights[seat].append(game.agents[seat].torso_z(game.data) - surface)
         if (terminated or truncated) and not result:
-            result = {"outcome": [infos[0].get("outcome"), infos[1].get("outcome")],
-                      "reason": infos[0].get("end_reason", ""), "end": game.steps,
-                      "contact": getattr(game, "contact_happened", None),
-                      "unstable": bool(infos[0].get("unstable", False))}
-        if result and (not task.play_through or game.steps >= game.max_steps
-                       or result["unstable"]):
+            result = {
+                "outcome": [infos[0].get("outcome"), infos[1].get("outcome")],
+                "reason": infos[0].get("end_reason", ""),
+                "end": game.steps,
+                "contact": getattr(game, "contact_happened", None),
+                "unstable": bool(infos[0].get("unstable", False)),
+            }
+        if result and (not task.play_through or game.steps >= game.max_steps or result["unstable"]):
             break
     result["heights"] = [np.round(h, 4).tolist() for h in heights]
     return task, result
@@ -266,10 +299,14 @@ def summarize(game: str, case: int, variant: str, results: list[dict]) -> dict:
     row: dict = {"game": game, "case": label, "variant": variant, "episodes": len(results)}
     side = seats[0]
     outcomes = Counter(r["outcome"][side] for r in results)
-    row.update(win=outcomes.get("win", 0), draw=outcomes.get("draw", 0),
-               loss=outcomes.get("loss", 0), reported_seat=side,
-               median_end=float(np.median([r["end"] for r in results])),
-               end_reasons=dict(Counter(r["reason"] for r in results).most_common()))
+    row.update(
+        win=outcomes.get("win", 0),
+        draw=outcomes.get("draw", 0),
+        loss=outcomes.get("loss", 0),
+        reported_seat=side,
+        median_end=float(np.median([r["end"] for r in results])),
+        end_reasons=dict(Counter(r["reason"] for r in results).most_common()),
+    )
     for seat in seats:
         stand, fall, frac = [], [], []
         for r in results:
@@ -292,8 +329,10 @@ def summarize(game: str, case: int, variant: str, results: list[dict]) -> dict:
 
 
 def format_rows(rows: list[dict]) -> str:
-    header = ("| game | case | variant | W/D/L (seat) | median end | agent seat | fell | "
-              "median steps to first dip < 1.0 | median steps to fall | time standing |")
+    header = (
+        "| game | case | variant | W/D/L (seat) | median end | agent seat | fell | "
+        "median steps to first dip < 1.0 | median steps to fall | time standing |"
+    )
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
     for r in rows:
         for key in ("seat0", "seat1"):
@@ -306,7 +345,8 @@ def format_rows(rows: list[dict]) -> str:
                 f"| {r['game']} | {r['case']} | {r['variant']} | {r['win']}/{r['draw']}/"
                 f"{r['loss']} (s{r['reported_seat']}) | {r['median_end']:.0f} | {key[-1]} | "
                 f"{s['fell']}/{r['episodes']} | {s['median_steps_standing']:.0f} | "
-                f"{s['median_steps_to_fall']:.0f} | {share_text} |")
+                f"{s['median_steps_to_fall']:.0f} | {share_text} |"
+            )
     return "\n".join(lines)
 
 
@@ -314,11 +354,13 @@ def plot_game(game: str, variants: list[str], results: dict, figures: Path) -> P
     """One figure per game: a panel per case, a line per episode and variant (agent seats)."""
     matplotlib.use("Agg")  # files only, no display
     import matplotlib.pyplot as plt
+
     cases = CASES[game]
     cols = min(3, len(cases))
     rows = int(np.ceil(len(cases) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False, sharey=True
+    )
     fallen_z = FALLEN_Z.get(game, DEFAULT_FALLEN_Z)
     for idx, (label, *files) in enumerate(cases):
         ax = axes[idx // cols][idx % cols]
@@ -328,8 +370,14 @@ def plot_game(game: str, variants: list[str], results: dict, figures: Path) -> P
                 for seat in seats:
                     h = r["heights"][seat]
                     style = "-" if seat == seats[0] else ":"
-                    ax.plot(np.arange(1, len(h) + 1), h, style, color=COLOURS[variant],
-                            lw=0.9, alpha=0.75)
+                    ax.plot(
+                        np.arange(1, len(h) + 1),
+                        h,
+                        style,
+                        color=COLOURS[variant],
+                        lw=0.9,
+                        alpha=0.75,
+                    )
                     ax.plot([r["end"]], [h[r["end"] - 1]], "o", color=COLOURS[variant], ms=3)
         ax.axhline(STANDING_Z, color="k", lw=0.7, ls="--")
         ax.axhline(fallen_z, color="grey", lw=0.7, ls="--")
@@ -341,13 +389,16 @@ def plot_game(game: str, variants: list[str], results: dict, figures: Path) -> P
     for idx in range(len(cases), rows * cols):
         axes[idx // cols][idx % cols].axis("off")
     handles = [plt.Line2D([], [], color=COLOURS[v], label=v) for v in variants]
-    handles += [plt.Line2D([], [], color="k", ls="--", lw=0.7, label=f"standing {STANDING_Z}"),
-                plt.Line2D([], [], color="grey", ls="--", lw=0.7, label=f"fallen {fallen_z}"),
-                plt.Line2D([], [], color="k", marker="o", ls="", ms=3, label="game ended")]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
-               frameon=False)
-    fig.suptitle(f"{game}: torso height of the released agents (solid: first zoo seat, "
-                 "dotted: second)", fontsize=11)
+    handles += [
+        plt.Line2D([], [], color="k", ls="--", lw=0.7, label=f"standing {STANDING_Z}"),
+        plt.Line2D([], [], color="grey", ls="--", lw=0.7, label=f"fallen {fallen_z}"),
+        plt.Line2D([], [], color="k", marker="o", ls="", ms=3, label="game ended"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(
+        f"{game}: torso height of the released agents (solid: first zoo seat, dotted: second)",
+        fontsize=11,
+    )
     fig.tight_layout(rect=(0, 0.05, 1, 0.95))
     figures.mkdir(parents=True, exist_ok=True)
     path = figures / f"fidelity_{game}.png"
@@ -365,9 +416,13 @@ def _ant_case(case: int) -> tuple[str | None, str | None]:
 
 def run_sumo_ants(args: argparse.Namespace) -> int:
     variants = [v for v in args.variants if v != "ball"]
-    tasks = [Task("sumo-ants", case, v, ep, args.seed, str(args.zoo), False, opp)
-             for v in variants for opp in ("zero", "random") for case in range(8)
-             for ep in range(args.episodes)]
+    tasks = [
+        Task("sumo-ants", case, v, ep, args.seed, str(args.zoo), False, opp)
+        for v in variants
+        for opp in ("zero", "random")
+        for case in range(8)
+        for ep in range(args.episodes)
+    ]
     totals: dict[tuple[str, str], Counter] = {}
     for task, r in _run(tasks, args):
         seat = task.case % 2
@@ -377,17 +432,25 @@ def run_sumo_ants(args: argparse.Namespace) -> int:
     print("| variant | opponent | games | win | draw | loss |\n|---|---|---|---|---|---|")
     for (variant, opp), c in sorted(totals.items()):
         n = sum(c.values())
-        print(f"| {variant} | {opp} | {n} | {c['win']} ({100 * c['win'] / n:.0f}%) | "
-              f"{c['draw']} ({100 * c['draw'] / n:.0f}%) | {c['loss']} "
-              f"({100 * c['loss'] / n:.0f}%) |")
+        print(
+            f"| {variant} | {opp} | {n} | {c['win']} ({100 * c['win'] / n:.0f}%) | "
+            f"{c['draw']} ({100 * c['draw'] / n:.0f}%) | {c['loss']} "
+            f"({100 * c['loss'] / n:.0f}%) |"
+        )
     return 0
 
 
 # ---------------------------------------------------------------------- observation check
 def observation_blocks(game: str) -> list[tuple[str, int]]:
     """Names and lengths of the observation blocks of a humanoid game (SPEC §2 order)."""
-    own = [("qpos", 22 if game == "kick-and-defend" else 24), ("qvel", 23), ("cinert", 130),
-           ("cvel", 78), ("qfrc_actuator", 23), ("cfrc_ext", 78)]
+    own = [
+        ("qpos", 22 if game == "kick-and-defend" else 24),
+        ("qvel", 23),
+        ("cinert", 130),
+        ("cvel", 78),
+        ("qfrc_actuator", 23),
+        ("cfrc_ext", 78),
+    ]
     if game == "kick-and-defend":
         return own + [("opponent", 24), ("ball", 3), ("goal", 3)]
     extra = [("opponent xy", 2), ("torso xmat", 9), ("ring", 4)] if game == "sumo-humans" else []
@@ -408,8 +471,10 @@ def observation_check(args: argparse.Namespace) -> int:
     opponent), and the body masses the filter says the agent was trained with (the last of the
     10 ``cinert`` numbers of a body is its mass, constant during training)."""
     variants = [v for v in args.variants if v in ("spec", "modern", "cylinder")]
-    print(f"# Observation check: mean |z| per block, {args.episodes} episodes x "
-          f"{args.obs_steps} steps against a zero opponent\n")
+    print(
+        f"# Observation check: mean |z| per block, {args.episodes} episodes x "
+        f"{args.obs_steps} steps against a zero opponent\n"
+    )
     mass_rows = []
     for game in args.games:
         cases = [c for c in CASES[game] if (c[1] is None) != (c[2] is None)]
@@ -436,23 +501,29 @@ def observation_check(args: argparse.Namespace) -> int:
                 z = np.asarray(scores)
                 cells, start = [], 0
                 for _, size in observation_blocks(game):
-                    cells.append(f"{z[:, start:start + size].mean():.2f}")
+                    cells.append(f"{z[:, start : start + size].mean():.2f}")
                     start += size
                 print(f"| {label} | {variant} | " + " | ".join(cells) + " |")
                 if variant == variants[0]:
                     offset = 22 + 23 if game == "kick-and-defend" else 24 + 23
-                    trained = mean[offset:offset + 130].reshape(13, 10)[:, 9]
-                    masses = {v: _game(game, v).model.body_mass[g.agents[seat].body_ids]
-                              for v in variants}
+                    trained = mean[offset : offset + 130].reshape(13, 10)[:, 9]
+                    masses = {
+                        v: _game(game, v).model.body_mass[g.agents[seat].body_ids] for v in variants
+                    }
                     mass_rows.append((game, label, trained, masses))
         print()
     print("### Body masses: trained (read from the filter) and ours\n")
     if mass_rows:
         game, label, trained, _ = mass_rows[0]
-        print(f"Trained per-body masses of {game} {label} (kg, tree order, torso first): "
-              f"{np.round(trained, 3).tolist()}\n")
-    print("| game | agent | trained total (kg) | " + " | ".join(
-        f"{v} total (max per-body diff)" for v in variants) + " |")
+        print(
+            f"Trained per-body masses of {game} {label} (kg, tree order, torso first): "
+            f"{np.round(trained, 3).tolist()}\n"
+        )
+    print(
+        "| game | agent | trained total (kg) | "
+        + " | ".join(f"{v} total (max per-body diff)" for v in variants)
+        + " |"
+    )
     print("|" + "---|" * (3 + len(variants)))
     for game, label, trained, masses in mass_rows:
         cells = [f"{m.sum():.3f} ({np.abs(m - trained).max():.3f})" for m in masses.values()]
@@ -464,8 +535,10 @@ def observation_check(args: argparse.Namespace) -> int:
 def ball_roll(args: argparse.Namespace) -> int:
     """Roll the Kick-and-Defend ball alone along the floor at 3 m/s and report how far it goes
     (the agents are moved 10 m away), under ``spec`` and ``ball``."""
-    print("| variant | ball condim | ball friction | x at 0.5 s | x at 1 s | x at 2 s | "
-          "speed at 2 s |\n|---|---|---|---|---|---|---|")
+    print(
+        "| variant | ball condim | ball friction | x at 0.5 s | x at 1 s | x at 2 s | "
+        "speed at 2 s |\n|---|---|---|---|---|---|---|"
+    )
     for variant in ("spec", "ball"):
         game = make_game("kick-and-defend", parallel=False)
         apply_variant(game, variant)
@@ -473,7 +546,7 @@ def ball_roll(args: argparse.Namespace) -> int:
         game.reset(seed=args.seed)
         for seat, agent in enumerate(game.agents):
             start = agent.qpos_slice.start
-            data.qpos[start:start + 3] = (-10.0, 10.0 if seat else -10.0, 1.4)
+            data.qpos[start : start + 3] = (-10.0, 10.0 if seat else -10.0, 1.4)
         data.qpos[game.scene.ball_qpos] = (0.0, 0.0, 0.15, 1.0, 0.0, 0.0, 0.0)
         data.qvel[game.scene.ball_qvel] = (3.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         mujoco.mj_forward(model, data)
@@ -485,9 +558,11 @@ def ball_roll(args: argparse.Namespace) -> int:
                 xs[marks[i]] = float(data.qpos[game.scene.ball_qpos][0])
         speed = float(np.linalg.norm(data.qvel[game.scene.ball_qvel][:3]))
         geom = game.scene.ball_geom
-        print(f"| {variant} | {model.geom_condim[geom]} | "
-              f"{np.round(model.geom_friction[geom], 4).tolist()} | {xs[0.5]:.2f} | "
-              f"{xs[1.0]:.2f} | {xs[2.0]:.2f} | {speed:.2f} |")
+        print(
+            f"| {variant} | {model.geom_condim[geom]} | "
+            f"{np.round(model.geom_friction[geom], 4).tolist()} | {xs[0.5]:.2f} | "
+            f"{xs[1.0]:.2f} | {xs[2.0]:.2f} | {speed:.2f} |"
+        )
     return 0
 
 
@@ -497,38 +572,56 @@ def _run(tasks: list[Task], args: argparse.Namespace):
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--games", nargs="+", default=list(HUMANOID_GAMES),
-                        choices=list(HUMANOID_GAMES))
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--games", nargs="+", default=list(HUMANOID_GAMES), choices=list(HUMANOID_GAMES)
+    )
     parser.add_argument("--variants", nargs="+", default=["spec", "modern"], choices=VARIANTS)
     parser.add_argument("--episodes", type=int, default=5, help="episodes per case and variant")
     add_zoo_argument(parser)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--figures", type=Path, default=REPO / "docs" / "figures")
-    parser.add_argument("--no-play-through", dest="play_through", action="store_false",
-                        help="stop recording when the game ends")
-    parser.add_argument("--sumo-ants", action="store_true",
-                        help="compare Sumo Ants under the variants instead (no figures)")
-    parser.add_argument("--obs-check", action="store_true",
-                        help="compare our observations with each agent's observation filter "
-                             "instead (no figures)")
-    parser.add_argument("--ball-roll", action="store_true",
-                        help="roll the Kick-and-Defend ball alone under spec and ball instead")
-    parser.add_argument("--obs-steps", type=int, default=150,
-                        help="steps per episode of --obs-check")
-    parser.add_argument("--no-figures", dest="figures_on", action="store_false",
-                        help="do not write figures")
-    parser.add_argument("--out", type=Path, default=None, help="write summaries (and traces) "
-                        "as JSON")
+    parser.add_argument(
+        "--no-play-through",
+        dest="play_through",
+        action="store_false",
+        help="stop recording when the game ends",
+    )
+    parser.add_argument(
+        "--sumo-ants",
+        action="store_true",
+        help="compare Sumo Ants under the variants instead (no figures)",
+    )
+    parser.add_argument(
+        "--obs-check",
+        action="store_true",
+        help="compare our observations with each agent's observation filter instead (no figures)",
+    )
+    parser.add_argument(
+        "--ball-roll",
+        action="store_true",
+        help="roll the Kick-and-Defend ball alone under spec and ball instead",
+    )
+    parser.add_argument(
+        "--obs-steps", type=int, default=150, help="steps per episode of --obs-check"
+    )
+    parser.add_argument(
+        "--no-figures", dest="figures_on", action="store_false", help="do not write figures"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="write summaries (and traces) as JSON"
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.jobs < 1:
         parser.error("--episodes and --jobs must be >= 1")
     if not args.zoo.is_dir():
-        parser.error(f"zoo folder {args.zoo} not found (pass --zoo DIR or set "
-                     "SB3_SELFPLAY_BANSAL_ZOO)")
+        parser.error(
+            f"zoo folder {args.zoo} not found (pass --zoo DIR or set SB3_SELFPLAY_BANSAL_ZOO)"
+        )
     return args
 
 
@@ -546,8 +639,9 @@ def main(argv: list[str] | None = None) -> int:
         for case in range(len(CASES[game])):
             for variant in variants:
                 for ep in range(args.episodes):
-                    tasks.append(Task(game, case, variant, ep, args.seed, str(args.zoo),
-                                      args.play_through))
+                    tasks.append(
+                        Task(game, case, variant, ep, args.seed, str(args.zoo), args.play_through)
+                    )
     start = time.perf_counter()
     results: dict[str, dict[tuple[int, str], list[dict]]] = {g: {} for g in args.games}
     for task, r in _run(tasks, args):
@@ -556,20 +650,27 @@ def main(argv: list[str] | None = None) -> int:
         for key, items in results[game].items():
             results[game][key] = [r for _, r in sorted(items, key=lambda t: t[0])]
     order = {v: i for i, v in enumerate(args.variants)}
-    rows = [summarize(game, case, variant, rs) for game in args.games
-            for (case, variant), rs in sorted(results[game].items(),
-                                              key=lambda kv: (kv[0][0], order[kv[0][1]]))]
-    print(f"# Released humanoids: {args.episodes} episodes per case and variant, seed "
-          f"{args.seed}, play-through {args.play_through}, "
-          f"{time.perf_counter() - start:.0f} s on {args.jobs} process(es)\n")
+    rows = [
+        summarize(game, case, variant, rs)
+        for game in args.games
+        for (case, variant), rs in sorted(
+            results[game].items(), key=lambda kv: (kv[0][0], order[kv[0][1]])
+        )
+    ]
+    print(
+        f"# Released humanoids: {args.episodes} episodes per case and variant, seed "
+        f"{args.seed}, play-through {args.play_through}, "
+        f"{time.perf_counter() - start:.0f} s on {args.jobs} process(es)\n"
+    )
     print(format_rows(rows))
     print()
     for game in args.games if args.figures_on else ():
         variants = [v for v in args.variants if v != "ball" or game == "kick-and-defend"]
         print(f"figure: {plot_game(game, variants, results[game], args.figures)}")
     if args.out is not None:
-        traces = {f"{g}|{CASES[g][c][0]}|{v}": rs
-                  for g in results for (c, v), rs in results[g].items()}
+        traces = {
+            f"{g}|{CASES[g][c][0]}|{v}": rs for g in results for (c, v), rs in results[g].items()
+        }
         args.out.write_text(json.dumps({"summaries": rows, "traces": traces}))
         print(f"wrote {args.out}")
     return 0

@@ -42,10 +42,14 @@ from sb3_selfplay.trainer import SelfPlayTrainer  # noqa: E402
 
 #: the released agent each game is measured against: file name per seat it plays
 RELEASED = {
-    "run-to-goal-ants": {1: "agent-zoo_run-to-goal_ants_agent2_parameters-v1.pkl",
-                         0: "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl"},
-    "sumo-ants": {0: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
-                  1: "agent-zoo_sumo_ants_agent_parameters-v1.pkl"},
+    "run-to-goal-ants": {
+        1: "agent-zoo_run-to-goal_ants_agent2_parameters-v1.pkl",
+        0: "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl",
+    },
+    "sumo-ants": {
+        0: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
+        1: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
+    },
 }
 
 
@@ -62,8 +66,15 @@ def _rss_mb() -> tuple[float, float]:
 def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     """Train for ``args.minutes``; save ``args.checkpoints`` evenly spaced copies."""
     overrides = json.loads(args.hyperparams) if args.hyperparams else {}
-    trainer = SelfPlayTrainer(args.env_id, out / "run", pool=args.pool, algo=args.algo,
-                              hyperparams=overrides, seed=args.seed, progress_bar=False)
+    trainer = SelfPlayTrainer(
+        args.env_id,
+        out / "run",
+        pool=args.pool,
+        algo=args.algo,
+        hyperparams=overrides,
+        seed=args.seed,
+        progress_bar=False,
+    )
     member = trainer.members[0]
     bench = SnapshotStore(out / "checkpoints")
     rows: list[dict[str, Any]] = []
@@ -73,12 +84,22 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     def keep(k: int) -> None:
         info = bench.save_model(member.model, name="learner", **member.tags())
         current, peak = _rss_mb()
-        rows.append({"checkpoint": k, "timesteps": member.num_timesteps,
-                     "wall_s": round(time.perf_counter() - start, 1), "path": str(info.path),
-                     "snapshot_versions": len(trainer.store.versions(member.name)),
-                     "rss_mb": round(current, 1), "peak_rss_mb": round(peak, 1)})
-        print(f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {member.num_timesteps} steps, "
-              f"rss {current:.0f} MB", flush=True)
+        rows.append(
+            {
+                "checkpoint": k,
+                "timesteps": member.num_timesteps,
+                "wall_s": round(time.perf_counter() - start, 1),
+                "path": str(info.path),
+                "snapshot_versions": len(trainer.store.versions(member.name)),
+                "rss_mb": round(current, 1),
+                "peak_rss_mb": round(peak, 1),
+            }
+        )
+        print(
+            f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {member.num_timesteps} steps, "
+            f"rss {current:.0f} MB",
+            flush=True,
+        )
         (out / "training.json").write_text(json.dumps(rows, indent=1))
 
     keep(0)
@@ -95,8 +116,14 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
 
 def _result(match: MatchResult) -> dict[str, Any]:
     low, high = match.win_interval
-    return {"wins": match.wins, "draws": match.draws, "losses": match.losses, "n": match.n,
-            "win_rate": match.win_rate, "ci": [low, high]}
+    return {
+        "wins": match.wins,
+        "draws": match.draws,
+        "losses": match.losses,
+        "n": match.n,
+        "win_rate": match.win_rate,
+        "ci": [low, high],
+    }
 
 
 def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -109,8 +136,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     for row in rows:
         path = row["path"]
         row["zero"] = _result(play_match(game, path, "zero", n_games=args.games, seed=1000))
-        row["random"] = _result(play_match(game, path, "random", n_games=args.games,
-                                           seed=2000))
+        row["random"] = _result(play_match(game, path, "random", n_games=args.games, seed=2000))
         if have_released:  # the released agents are seat-specific: the learner takes the other
             total = MatchResult()
             for seat in (0, 1):
@@ -120,17 +146,22 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
                 total.draws += part.draws
                 total.losses += part.losses
             row["released"] = _result(total)
-        print(f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "
-              f"zero {row['zero']['win_rate']:.0%}, random {row['random']['win_rate']:.0%}"
-              + (f", released {row['released']['win_rate']:.0%}" if have_released else ""),
-              flush=True)
+        print(
+            f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "
+            f"zero {row['zero']['win_rate']:.0%}, random {row['random']['win_rate']:.0%}"
+            + (f", released {row['released']['win_rate']:.0%}" if have_released else ""),
+            flush=True,
+        )
     players = {f"c{row['checkpoint']}": row["path"] for row in rows}
     cross = cross_play(game, players, n_games=args.elo_games, seed=4000)
     ratings = cross.ratings()
     for row in rows:
         row["elo"] = ratings[f"c{row['checkpoint']}"]
-    return {"game": game, "released": {str(k): str(v) for k, v in released.items()}
-            if have_released else None, "rows": rows}
+    return {
+        "game": game,
+        "released": {str(k): str(v) for k, v in released.items()} if have_released else None,
+        "rows": rows,
+    }
 
 
 def plot(out: Path, env_id: str, results: dict[str, Any]) -> None:
@@ -142,8 +173,11 @@ def plot(out: Path, env_id: str, results: dict[str, Any]) -> None:
     rows = results["rows"]
     steps = [row["timesteps"] for row in rows]
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    for key, label in (("zero", "vs zero"), ("random", "vs random"),
-                       ("released", "vs released agent")):
+    for key, label in (
+        ("zero", "vs zero"),
+        ("random", "vs random"),
+        ("released", "vs released agent"),
+    ):
         if key not in rows[0]:
             continue
         rates = [row[key]["win_rate"] for row in rows]
@@ -174,19 +208,40 @@ def summary(out: Path, args: argparse.Namespace, results: dict[str, Any]) -> str
         if key not in row:
             return "-"
         r = row[key]
-        return f"{r['wins']}/{r['draws']}/{r['losses']} ({r['win_rate']:.0%}, " \
-               f"{r['ci'][0]:.0%}-{r['ci'][1]:.0%})"
+        return (
+            f"{r['wins']}/{r['draws']}/{r['losses']} ({r['win_rate']:.0%}, "
+            f"{r['ci'][0]:.0%}-{r['ci'][1]:.0%})"
+        )
 
-    header = ["checkpoint", "timesteps", "wall (min)", "vs zero W/D/L", "vs random W/D/L",
-              "vs released W/D/L", "Elo", "RSS (MB)"]
-    table = [[row["checkpoint"], row["timesteps"], f"{row['wall_s'] / 60:.1f}",
-              cell(row, "zero"), cell(row, "random"), cell(row, "released"),
-              f"{row['elo']:.0f}", f"{row['rss_mb']:.0f}"] for row in rows]
-    text = (f"### {args.env_id}\n\n{today()}, {machine_description()}; "
-            f"{rows[-1]['wall_s'] / 60:.0f} minutes of training, {rows[-1]['timesteps']} "
-            f"timesteps; {args.games} games per fixed opponent per checkpoint, "
-            f"{args.elo_games} per checkpoint pair for Elo.\n\n"
-            + markdown_table(header, table) + "\n")
+    header = [
+        "checkpoint",
+        "timesteps",
+        "wall (min)",
+        "vs zero W/D/L",
+        "vs random W/D/L",
+        "vs released W/D/L",
+        "Elo",
+        "RSS (MB)",
+    ]
+    table = [
+        [
+            row["checkpoint"],
+            row["timesteps"],
+            f"{row['wall_s'] / 60:.1f}",
+            cell(row, "zero"),
+            cell(row, "random"),
+            cell(row, "released"),
+            f"{row['elo']:.0f}",
+            f"{row['rss_mb']:.0f}",
+        ]
+        for row in rows
+    ]
+    text = (
+        f"### {args.env_id}\n\n{today()}, {machine_description()}; "
+        f"{rows[-1]['wall_s'] / 60:.0f} minutes of training, {rows[-1]['timesteps']} "
+        f"timesteps; {args.games} games per fixed opponent per checkpoint, "
+        f"{args.elo_games} per checkpoint pair for Elo.\n\n" + markdown_table(header, table) + "\n"
+    )
     (out / "summary.md").write_text(text)
     return text
 
@@ -201,14 +256,21 @@ def main() -> None:
     parser.add_argument("--elo-games", type=int, default=10, help="games per checkpoint pair")
     parser.add_argument("--pool", type=int, default=1)
     parser.add_argument("--algo", default="ppo", choices=("ppo", "recurrentppo"))
-    parser.add_argument("--hyperparams", default=None,
-                        help='JSON overrides of the preset, e.g. \'{"learning_rate": 1e-3}\'')
+    parser.add_argument(
+        "--hyperparams",
+        default=None,
+        help="JSON overrides of the preset, e.g. '{\"learning_rate\": 1e-3}'",
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--zoo", default=str(default_zoo()),
-                        help="folder of the released agent-zoo files")
+    parser.add_argument(
+        "--zoo", default=str(default_zoo()), help="folder of the released agent-zoo files"
+    )
     parser.add_argument("--out", required=True)
-    parser.add_argument("--evaluate-only", action="store_true",
-                        help="re-measure the checkpoints of an earlier run in --out")
+    parser.add_argument(
+        "--evaluate-only",
+        action="store_true",
+        help="re-measure the checkpoints of an earlier run in --out",
+    )
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -219,8 +281,13 @@ def main() -> None:
             sys.exit(f"{out / 'run'} exists: choose a new --out or use --evaluate-only")
         rows = train(args, out)
     results = evaluate(args, out, rows)
-    results.update(env_id=args.env_id, machine=machine_description(), date=today(),
-                   pid=os.getpid(), args=vars(args))
+    results.update(
+        env_id=args.env_id,
+        machine=machine_description(),
+        date=today(),
+        pid=os.getpid(),
+        args=vars(args),
+    )
     (out / "results.json").write_text(json.dumps(results, indent=1))
     plot(out, args.env_id, results)
     print(summary(out, args, results))

@@ -80,8 +80,14 @@ def short_name(file: str) -> str:
     stem = file.replace("agent-zoo_", "").replace("_parameters", "").removesuffix(".pkl")
     stem = stem.removesuffix("pkl")
     game, _ = ZOO_FILES[file]
-    for prefix in ("run-to-goal_ants_", "run-to-goal_humans_", "you-shall-not-pass_",
-                   "sumo_ants_", "sumo_humans_", "kick-and-defend_"):
+    for prefix in (
+        "run-to-goal_ants_",
+        "run-to-goal_humans_",
+        "you-shall-not-pass_",
+        "sumo_ants_",
+        "sumo_humans_",
+        "kick-and-defend_",
+    ):
         stem = stem.removeprefix(prefix)
     stem = stem.replace("kicker_agent1", "kicker").replace("defender_agent2", "keeper")
     if game == "you-shall-not-pass":
@@ -100,7 +106,7 @@ def build_pairings(games: list[str]) -> list[Pairing]:
     for game in games:
         files = zoo_files(game)
         for file, seat in files:
-            for zoo_seat in ((0, 1) if seat is None else (seat,)):
+            for zoo_seat in (0, 1) if seat is None else (seat,):
                 for baseline in BASELINES:
                     players = [Player(baseline), Player(baseline)]
                     players[zoo_seat] = Player("zoo", file)
@@ -241,18 +247,23 @@ def format_table(summaries: list[dict]) -> str:
         if humanoid:
             header += ["fell (s0/s1)", "median steps up (s0/s1)"]
         header.append("end reasons")
-        lines += [f"### {game}", "", "| " + " | ".join(header) + " |",
-                  "|" + "---|" * len(header)]
+        lines += [f"### {game}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for s in rows:
-            cells = [s["seat0"], s["seat1"], f"seat {s['reported_seat']}", str(s["win"]),
-                     str(s["draw"]), str(s["loss"]), f"{s['mean_length']:.0f}",
-                     " ".join(map(str, s["loss_lengths"])) or "-"]
+            cells = [
+                s["seat0"],
+                s["seat1"],
+                f"seat {s['reported_seat']}",
+                str(s["win"]),
+                str(s["draw"]),
+                str(s["loss"]),
+                f"{s['mean_length']:.0f}",
+                " ".join(map(str, s["loss_lengths"])) or "-",
+            ]
             if contact:
                 cells.append(f"{s['contact_episodes']}/{s['episodes']}")
             if humanoid:
                 cells.append(f"{s['seat0_fell']}/{s['seat1_fell']}")
-                cells.append(f"{s['seat0_median_steps_up']:.0f}/"
-                             f"{s['seat1_median_steps_up']:.0f}")
+                cells.append(f"{s['seat0_median_steps_up']:.0f}/{s['seat1_median_steps_up']:.0f}")
             cells.append(_reasons(s["end_reasons"]))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
@@ -261,10 +272,16 @@ def format_table(summaries: list[dict]) -> str:
 
 # ----------------------------------------------------------------------------------- main
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--games", nargs="+", default=list(GAMES), choices=list(GAMES),
-                        help="games to play (default: all six)")
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--games",
+        nargs="+",
+        default=list(GAMES),
+        choices=list(GAMES),
+        help="games to play (default: all six)",
+    )
     parser.add_argument("--episodes", type=int, default=20, help="games per pairing")
     add_zoo_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="seed of the start states")
@@ -276,11 +293,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--episodes must be >= 1")
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
-    missing = [f for f, (g, _) in ZOO_FILES.items() if g in args.games
-               and not (args.zoo / f).is_file()]
+    missing = [
+        f for f, (g, _) in ZOO_FILES.items() if g in args.games and not (args.zoo / f).is_file()
+    ]
     if missing:
-        parser.error(f"released agent files not found in {args.zoo}: {', '.join(missing)} "
-                     "(pass --zoo DIR or set SB3_SELFPLAY_BANSAL_ZOO)")
+        parser.error(
+            f"released agent files not found in {args.zoo}: {', '.join(missing)} "
+            "(pass --zoo DIR or set SB3_SELFPLAY_BANSAL_ZOO)"
+        )
     return args
 
 
@@ -291,27 +311,38 @@ def main(argv: list[str] | None = None) -> int:
     tasks = [(p, ep, args.seed, str(args.zoo)) for p in pairings for ep in range(args.episodes)]
     tasks.sort(key=lambda t: t[0].game not in HUMANOID_GAMES)
     results: dict[Pairing, list[EpisodeResult | None]] = {
-        p: [None] * args.episodes for p in pairings}
+        p: [None] * args.episodes for p in pairings
+    }
     start = time.perf_counter()
-    for pairing, episode, result in run_tasks(play_episode, tasks, args.jobs,
-                                              progress=not args.no_progress):
+    for pairing, episode, result in run_tasks(
+        play_episode, tasks, args.jobs, progress=not args.no_progress
+    ):
         results[pairing][episode] = result
     elapsed = time.perf_counter() - start
     summaries = [summarize(p, [r for r in results[p] if r is not None]) for p in pairings]
-    print(f"# Released agents in our games: {args.episodes} episodes per pairing, seed "
-          f"{args.seed}, {elapsed:.0f} s on {args.jobs} process(es)\n")
-    print("W/D/L are counted from the reported seat's side. Humanoid games: 'fell' counts "
-          f"episodes in which a torso dropped below {DEFAULT_FALLEN_Z} above the floor (Sumo: "
-          f"{FALLEN_Z['sumo-humans']} above the ring) before the game ended; 'median steps up' "
-          "is the median number of steps before that fall (the episode length if none).\n")
+    print(
+        f"# Released agents in our games: {args.episodes} episodes per pairing, seed "
+        f"{args.seed}, {elapsed:.0f} s on {args.jobs} process(es)\n"
+    )
+    print(
+        "W/D/L are counted from the reported seat's side. Humanoid games: 'fell' counts "
+        f"episodes in which a torso dropped below {DEFAULT_FALLEN_Z} above the floor (Sumo: "
+        f"{FALLEN_Z['sumo-humans']} above the ring) before the game ended; 'median steps up' "
+        "is the median number of steps before that fall (the episode length if none).\n"
+    )
     print(format_table(summaries))
     if args.out is not None:
         payload = {
-            "episodes": args.episodes, "seed": args.seed, "zoo": str(args.zoo),
-            "elapsed_s": elapsed, "summaries": summaries,
+            "episodes": args.episodes,
+            "seed": args.seed,
+            "zoo": str(args.zoo),
+            "elapsed_s": elapsed,
+            "summaries": summaries,
             "episodes_detail": [
                 {"pairing": p.label, "game": p.game, "episode": i, **asdict(r)}
-                for p in pairings for i, r in enumerate(results[p]) if r is not None
+                for p in pairings
+                for i, r in enumerate(results[p])
+                if r is not None
             ],
         }
         args.out.write_text(json.dumps(payload, indent=1))

@@ -95,12 +95,25 @@ class Row:
 def make_model(row: Row, args: argparse.Namespace, seed: int = 0, opponent: str = "zero") -> Any:
     """A fresh model on a fresh ``VecNormalize`` env of the row (zero opponent to start)."""
     vec_cls = SubprocVecEnv if row.vec == "subproc" else DummyVecEnv
-    venv = make_vec_env(GAMES[row.game], n_envs=args.n_envs, seed=seed, vec_env_cls=vec_cls,
-                        env_kwargs={"opponent": opponent})
+    venv = make_vec_env(
+        GAMES[row.game],
+        n_envs=args.n_envs,
+        seed=seed,
+        vec_env_cls=vec_cls,
+        env_kwargs={"opponent": opponent},
+    )
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
-    common = dict(n_steps=args.n_steps, batch_size=min(args.batch_size, args.n_steps * args.n_envs),
-                  n_epochs=args.n_epochs, learning_rate=3e-4, gae_lambda=0.95, ent_coef=0.0,
-                  seed=seed, device="cpu", verbose=0)
+    common = dict(
+        n_steps=args.n_steps,
+        batch_size=min(args.batch_size, args.n_steps * args.n_envs),
+        n_epochs=args.n_epochs,
+        learning_rate=3e-4,
+        gae_lambda=0.95,
+        ent_coef=0.0,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
     if row.algo == "mlp":
         return PPO("MlpPolicy", venv, policy_kwargs=mlp_policy_kwargs(), **common)
     return RecurrentPPO("MlpLstmPolicy", venv, policy_kwargs=lstm_policy_kwargs(), **common)
@@ -132,8 +145,11 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
             pids = [os.getpid(), *_worker_pids(model.get_env())]
             cpu_start = sum(_cpu_seconds(pid) for pid in pids)
             with Stopwatch() as watch:
-                model.learn(steps, callback=callback if config == "selfplay" else None,
-                            reset_num_timesteps=False)
+                model.learn(
+                    steps,
+                    callback=callback if config == "selfplay" else None,
+                    reset_num_timesteps=False,
+                )
             cpu[config].append((sum(_cpu_seconds(pid) for pid in pids) - cpu_start) / steps)
             # the envs follow the store from the first call on; later calls continue the run
             callback.set_opponents = False
@@ -153,8 +169,11 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "zero": median(results["zero"]),
         "ratio": median(ratios),
         "ratios": ratios,
-        "random_ratio": median(s / r for s, r in zip(results["selfplay"], results["random"],
-                                                     strict=True)) if args.random else None,
+        "random_ratio": median(
+            s / r for s, r in zip(results["selfplay"], results["random"], strict=True)
+        )
+        if args.random
+        else None,
         # CPU time per step of the trainer and its workers: zero / selfplay, so that like the
         # steps/s ratio 1 means free; less sensitive to the other jobs on a shared machine
         "cpu_ratio": median(z / s for s, z in zip(cpu["selfplay"], cpu["zero"], strict=True)),
@@ -168,8 +187,10 @@ def bench_forward(args: argparse.Namespace) -> list[list[str]]:
     rows = []
     for game in GAMES:
         for algo in ALGOS:
-            model = make_model(Row(game, algo, "dummy"), argparse.Namespace(
-                n_envs=1, n_steps=64, batch_size=64, n_epochs=1))
+            model = make_model(
+                Row(game, algo, "dummy"),
+                argparse.Namespace(n_envs=1, n_steps=64, batch_size=64, n_epochs=1),
+            )
             with tempfile.TemporaryDirectory() as folder:
                 store = SnapshotStore(folder)
                 snapshot = store.load(store.save_model(model).path)
@@ -202,8 +223,10 @@ def snapshot_sizes(args: argparse.Namespace) -> list[list[str]]:
     rows = []
     for game in GAMES:
         for algo in ALGOS:
-            model = make_model(Row(game, algo, "dummy"), argparse.Namespace(
-                n_envs=1, n_steps=64, batch_size=64, n_epochs=1))
+            model = make_model(
+                Row(game, algo, "dummy"),
+                argparse.Namespace(n_envs=1, n_steps=64, batch_size=64, n_epochs=1),
+            )
             with tempfile.TemporaryDirectory() as folder:
                 info = SnapshotStore(folder).save_model(model)
                 size = info.path.stat().st_size
@@ -273,45 +296,81 @@ def bench_memory(row: Row, args: argparse.Namespace) -> list[str]:
     half = samples[max(len(samples) // 2 - 1, 0)]  # the caches are full by then
     last = samples[-1]
     mib = 1024.0
-    return [row.label, str(versions), f"{half[1] / mib:.0f}", f"{last[1] / mib:.0f}",
-            f"{trainer_peak / mib:.0f}",
-            f"{half[2] / mib:.0f}" if pids else "-", f"{last[2] / mib:.0f}" if pids else "-",
-            f"{worker_peak / mib:.0f}" if pids else "-"]
+    return [
+        row.label,
+        str(versions),
+        f"{half[1] / mib:.0f}",
+        f"{last[1] / mib:.0f}",
+        f"{trainer_peak / mib:.0f}",
+        f"{half[2] / mib:.0f}" if pids else "-",
+        f"{last[2] / mib:.0f}" if pids else "-",
+        f"{worker_peak / mib:.0f}" if pids else "-",
+    ]
 
 
 # --------------------------------------------------------------------------------- main
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rows", nargs="+", default=ALL_ROWS, choices=ALL_ROWS,
-                        metavar="GAME/ALGO/VEC", help=f"rows to run (default all: {ALL_ROWS})")
-    parser.add_argument("--repeats", type=positive_int, default=2,
-                        help="timed rounds per configuration (median reported)")
-    parser.add_argument("--rollouts", type=positive_int, default=1,
-                        help="rollouts per timed learn() call")
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--rows",
+        nargs="+",
+        default=ALL_ROWS,
+        choices=ALL_ROWS,
+        metavar="GAME/ALGO/VEC",
+        help=f"rows to run (default all: {ALL_ROWS})",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=positive_int,
+        default=2,
+        help="timed rounds per configuration (median reported)",
+    )
+    parser.add_argument(
+        "--rollouts", type=positive_int, default=1, help="rollouts per timed learn() call"
+    )
     parser.add_argument("--n-envs", type=positive_int, default=4)
-    parser.add_argument("--n-steps", type=positive_int, default=512,
-                        help="steps per env per rollout")
+    parser.add_argument(
+        "--n-steps", type=positive_int, default=512, help="steps per env per rollout"
+    )
     parser.add_argument("--batch-size", type=positive_int, default=512)
     parser.add_argument("--n-epochs", type=positive_int, default=4)
-    parser.add_argument("--prefill", type=int, default=40,
-                        help="snapshot versions written before timing (cache size is 16)")
+    parser.add_argument(
+        "--prefill",
+        type=int,
+        default=40,
+        help="snapshot versions written before timing (cache size is 16)",
+    )
     parser.add_argument("--torch-threads", type=positive_int, default=1)
-    parser.add_argument("--random", action="store_true",
-                        help="also time a uniformly random opponent without callback: "
-                             "selfplay/random separates the machinery's cost from the "
-                             "physics of a moving opponent")
-    parser.add_argument("--no-forward", dest="forward", action="store_false",
-                        help="skip the opponent-forward timing")
-    parser.add_argument("--memory", action="store_true",
-                        help="also measure RSS over a run with many snapshots")
-    parser.add_argument("--memory-rows", nargs="+", default=["sumo-ants/mlp/subproc",
-                                                             "sumo-ants/lstm/dummy"],
-                        choices=ALL_ROWS, metavar="GAME/ALGO/VEC")
+    parser.add_argument(
+        "--random",
+        action="store_true",
+        help="also time a uniformly random opponent without callback: "
+        "selfplay/random separates the machinery's cost from the "
+        "physics of a moving opponent",
+    )
+    parser.add_argument(
+        "--no-forward",
+        dest="forward",
+        action="store_false",
+        help="skip the opponent-forward timing",
+    )
+    parser.add_argument(
+        "--memory", action="store_true", help="also measure RSS over a run with many snapshots"
+    )
+    parser.add_argument(
+        "--memory-rows",
+        nargs="+",
+        default=["sumo-ants/mlp/subproc", "sumo-ants/lstm/dummy"],
+        choices=ALL_ROWS,
+        metavar="GAME/ALGO/VEC",
+    )
     parser.add_argument("--memory-rollouts", type=positive_int, default=40)
     parser.add_argument("--memory-n-steps", type=positive_int, default=64)
-    parser.add_argument("--markdown", type=Path, default=None,
-                        help="also write the tables as markdown to this file")
+    parser.add_argument(
+        "--markdown", type=Path, default=None, help="also write the tables as markdown to this file"
+    )
     return parser.parse_args(argv)
 
 
@@ -321,17 +380,28 @@ def main(argv: list[str] | None = None) -> int:
     warnings.filterwarnings("ignore", category=UserWarning, module="stable_baselines3")
     start = time.perf_counter()
     machine = machine_description()
-    setup = (f"{args.n_envs} envs, n_steps {args.n_steps}, batch {args.batch_size}, "
-             f"{args.n_epochs} epochs, {args.rollouts} rollout(s) per timed learn(), "
-             f"median of {args.repeats} interleaved rounds, store prefilled with "
-             f"{args.prefill} versions, torch threads {args.torch_threads}")
+    setup = (
+        f"{args.n_envs} envs, n_steps {args.n_steps}, batch {args.batch_size}, "
+        f"{args.n_epochs} epochs, {args.rollouts} rollout(s) per timed learn(), "
+        f"median of {args.repeats} interleaved rounds, store prefilled with "
+        f"{args.prefill} versions, torch threads {args.torch_threads}"
+    )
     print(f"machine: {machine}")
-    print("NOTE: steps/s are only comparable within a row; on a shared machine the absolute "
-          "figures move with the load, the ratio much less.")
+    print(
+        "NOTE: steps/s are only comparable within a row; on a shared machine the absolute "
+        "figures move with the load, the ratio much less."
+    )
     print(f"setup: {setup}\n", flush=True)
 
-    header = ["row", "selfplay steps/s", "zero steps/s", "ratio", "rounds", "target",
-              "CPU-time ratio"] + (["selfplay/random"] if args.random else [])
+    header = [
+        "row",
+        "selfplay steps/s",
+        "zero steps/s",
+        "ratio",
+        "rounds",
+        "target",
+        "CPU-time ratio",
+    ] + (["selfplay/random"] if args.random else [])
     rows = []
     failed = 0
     for text in args.rows:
@@ -339,12 +409,23 @@ def main(argv: list[str] | None = None) -> int:
         verdict = "PASS" if result["ratio"] >= TARGET else "FAIL"
         failed += verdict == "FAIL"
         rounds = " ".join(f"{r:.2f}" for r in result["ratios"])
-        rows.append([text, f"{result['selfplay']:.0f}", f"{result['zero']:.0f}",
-                     f"{result['ratio']:.3f}", rounds, f">= {TARGET} {verdict}",
-                     f"{result['cpu_ratio']:.3f}"]
-                    + ([f"{result['random_ratio']:.3f}"] if args.random else []))
-        print(f"{text}: self-play {rows[-1][1]} steps/s, zero {rows[-1][2]} steps/s, "
-              f"ratio {rows[-1][3]} ({verdict})", flush=True)
+        rows.append(
+            [
+                text,
+                f"{result['selfplay']:.0f}",
+                f"{result['zero']:.0f}",
+                f"{result['ratio']:.3f}",
+                rounds,
+                f">= {TARGET} {verdict}",
+                f"{result['cpu_ratio']:.3f}",
+            ]
+            + ([f"{result['random_ratio']:.3f}"] if args.random else [])
+        )
+        print(
+            f"{text}: self-play {rows[-1][1]} steps/s, zero {rows[-1][2]} steps/s, "
+            f"ratio {rows[-1][3]} ({verdict})",
+            flush=True,
+        )
     print("\n" + text_table(header, rows))
     sections = [("Training steps/s: self-play over zero opponent", header, rows)]
 
@@ -358,28 +439,45 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + text_table(sheader, sizes))
     sections.append(("Snapshot size per version", sheader, sizes))
     if args.memory:
-        mheader = ["row", "snapshots", "trainer RSS at 1/2 MiB", "trainer RSS at end MiB",
-                   "trainer peak so far MiB", "workers RSS at 1/2 MiB (sum)",
-                   "workers RSS at end MiB (sum)", "workers peak MiB (sum)"]
+        mheader = [
+            "row",
+            "snapshots",
+            "trainer RSS at 1/2 MiB",
+            "trainer RSS at end MiB",
+            "trainer peak so far MiB",
+            "workers RSS at 1/2 MiB (sum)",
+            "workers RSS at end MiB (sum)",
+            "workers peak MiB (sum)",
+        ]
         mrows = []
         for text in args.memory_rows:
             mrows.append(bench_memory(Row.parse(text), args))
             print(f"memory {text}: done", flush=True)
         print("\n" + text_table(mheader, mrows), flush=True)
-        sections.append((f"Memory over {args.memory_rollouts} rollouts of "
-                         f"{args.memory_n_steps} steps (a snapshot each, delta 0)",
-                         mheader, mrows))
+        sections.append(
+            (
+                f"Memory over {args.memory_rollouts} rollouts of "
+                f"{args.memory_n_steps} steps (a snapshot each, delta 0)",
+                mheader,
+                mrows,
+            )
+        )
     elapsed = time.perf_counter() - start
     print(f"\n{elapsed:.0f} s in all")
     if args.markdown is not None:
         lines = [
-            "# Cost of self-play", "",
+            "# Cost of self-play",
+            "",
             f"Measured {today()} with `python benchmarks/selfplay_cost.py "
-            f"{' '.join(sys.argv[1:] if argv is None else argv)}` ({elapsed:.0f} s).", "",
-            f"Machine: {machine}.", "",
-            f"Setup: {setup}.", "",
+            f"{' '.join(sys.argv[1:] if argv is None else argv)}` ({elapsed:.0f} s).",
+            "",
+            f"Machine: {machine}.",
+            "",
+            f"Setup: {setup}.",
+            "",
             "The machine was shared with other jobs while this ran: absolute steps/s move with "
-            "the load; the ratios (measured side by side, interleaved) much less.", "",
+            "the load; the ratios (measured side by side, interleaved) much less.",
+            "",
         ]
         for title, head, body in sections:
             lines += [f"## {title}", "", markdown_table(head, body), ""]

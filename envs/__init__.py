@@ -44,8 +44,9 @@ GAMES: dict[str, tuple[type[TwoPlayerGame], dict]] = {
 }
 
 
-def make_game(name: str, parallel: bool = True, alpha: float = 1.0,
-              **kwargs) -> ParallelGame | TwoPlayerGame:
+def make_game(
+    name: str, parallel: bool = True, alpha: float = 1.0, **kwargs
+) -> ParallelGame | TwoPlayerGame:
     """Build a two-player game by name: the one place a game is built from its name.
 
     :param name: one of :data:`GAMES` (``"sumo-ants"``, ``"sumo-humans"``, ...).

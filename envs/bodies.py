@@ -138,10 +138,12 @@ class AgentIndex:
         if self.body_ids[0] != self.root_body or np.any(np.diff(self.body_ids) != 1):
             raise RuntimeError(f"bodies of {prefix!r} are not one contiguous subtree")
         joints = np.flatnonzero(np.isin(model.jnt_bodyid, self.body_ids))
-        qpos_adr = [np.arange(model.jnt_qposadr[j], model.jnt_qposadr[j] + _nq(model, j))
-                    for j in joints]
-        dof_adr = [np.arange(model.jnt_dofadr[j], model.jnt_dofadr[j] + _nv(model, j))
-                   for j in joints]
+        qpos_adr = [
+            np.arange(model.jnt_qposadr[j], model.jnt_qposadr[j] + _nq(model, j)) for j in joints
+        ]
+        dof_adr = [
+            np.arange(model.jnt_dofadr[j], model.jnt_dofadr[j] + _nv(model, j)) for j in joints
+        ]
         self.qpos_ids = np.concatenate(qpos_adr)
         self.dof_ids = np.concatenate(dof_adr)
         self.qpos_slice = _as_slice(self.qpos_ids, prefix)

@@ -32,8 +32,9 @@ SYMMETRIC_ROLES = ("agent0", "agent1")
 _MAX_STATE_VALUE = 1e10
 #: warnings MuJoCo raises (and then resets ``MjData``) when the state goes bad inside ``mj_step``:
 #: BADQPOS, BADQVEL, BADQACC, consecutive in ``mjtWarning``
-_BAD_STATE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS),
-                            int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+_BAD_STATE_WARNINGS = slice(
+    int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1
+)
 
 
 def mix_rewards(alpha: float, dense: float, sparse: float) -> float:
@@ -113,12 +114,22 @@ class TwoPlayerGame:
     #: call :meth:`_after_substep` after every ``mj_step`` (contacts can be brief)
     tracks_contacts: bool = False
 
-    def __init__(self, *, max_steps: int = 500, frame_skip: int = 5, randomization: float = 1.0,
-                 reset_noise_scale: float = 0.1, render_mode: str | None = None,
-                 width: int = 640, height: int = 480, forward_reward_weight: float = 1.0,
-                 ctrl_cost_weight: float | None = None, contact_cost_weight: float | None = None,
-                 contact_cost_max: float | None = None,
-                 healthy_reward: float | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        max_steps: int = 500,
+        frame_skip: int = 5,
+        randomization: float = 1.0,
+        reset_noise_scale: float = 0.1,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        forward_reward_weight: float = 1.0,
+        ctrl_cost_weight: float | None = None,
+        contact_cost_weight: float | None = None,
+        contact_cost_max: float | None = None,
+        healthy_reward: float | None = None,
+    ) -> None:
         if int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
         if int(frame_skip) < 1:
@@ -143,15 +154,20 @@ class TwoPlayerGame:
         self.forward_reward_weight = non_negative(forward_reward_weight, "forward_reward_weight")
         self.ctrl_cost_weight = non_negative(
             body.ctrl_cost_weight if ctrl_cost_weight is None else ctrl_cost_weight,
-            "ctrl_cost_weight")
+            "ctrl_cost_weight",
+        )
         self.contact_cost_weight = non_negative(
             body.contact_cost_weight if contact_cost_weight is None else contact_cost_weight,
-            "contact_cost_weight")
+            "contact_cost_weight",
+        )
         self.contact_cost_max = non_negative(
             body.contact_cost_max if contact_cost_max is None else contact_cost_max,
-            "contact_cost_max", allow_inf=True)
+            "contact_cost_max",
+            allow_inf=True,
+        )
         self.healthy_reward = non_negative(
-            body.healthy_reward if healthy_reward is None else healthy_reward, "healthy_reward")
+            body.healthy_reward if healthy_reward is None else healthy_reward, "healthy_reward"
+        )
         self.np_random = np.random.default_rng()
         self.steps = 0
         self._renderer: mujoco.Renderer | None = None
@@ -162,8 +178,10 @@ class TwoPlayerGame:
             for b, agent in zip(bounds, self.agents, strict=True)
         )
         # hot-path copies of the spaces' bounds (float64, as the clipped actions)
-        self._action_bounds = [(space.low.astype(np.float64), space.high.astype(np.float64))
-                               for space in self.action_spaces]
+        self._action_bounds = [
+            (space.low.astype(np.float64), space.high.astype(np.float64))
+            for space in self.action_spaces
+        ]
         self._touch_pairs: dict[tuple[int, int], frozenset[tuple[int, int]]] = {}
         # Observations need a valid state: build them once from the initial pose.
         self._reset_state()
@@ -174,11 +192,14 @@ class TwoPlayerGame:
         )
         #: per seat: observation block name -> size, in the observation's order (SPEC §2)
         self.observation_structures: tuple[dict[str, int], dict[str, int]] = tuple(
-            self._observation_structure(seat) for seat in SEATS)  # type: ignore[assignment]
+            self._observation_structure(seat) for seat in SEATS
+        )  # type: ignore[assignment]
         for seat, structure in zip(SEATS, self.observation_structures, strict=True):
             if sum(structure.values()) != sizes[seat]:
-                raise RuntimeError(f"{self.name}: observation_structure of seat {seat} sums to "
-                                   f"{sum(structure.values())}, the observation has {sizes[seat]}")
+                raise RuntimeError(
+                    f"{self.name}: observation_structure of seat {seat} sums to "
+                    f"{sum(structure.values())}, the observation has {sizes[seat]}"
+                )
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -228,8 +249,9 @@ class TwoPlayerGame:
             return mid
         return float(self.np_random.uniform(mid - half, mid + half))
 
-    def reset(self, seed: int | None = None) -> tuple[tuple[np.ndarray, np.ndarray],
-                                                       tuple[dict, dict]]:
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[dict, dict]]:
         """Start a new episode. Returns both observations and both infos."""
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
@@ -238,9 +260,9 @@ class TwoPlayerGame:
         self._post_step()
         return (self._observe(0), self._observe(1)), ({}, {})
 
-    def step(self, actions: Sequence[np.ndarray]) -> tuple[
-        tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]
-    ]:
+    def step(
+        self, actions: Sequence[np.ndarray]
+    ) -> tuple[tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]]:
         """Advance both seats by one agent step.
 
         Actions are clipped into the action bounds. A NaN or infinite action, or a simulation
@@ -341,8 +363,10 @@ class TwoPlayerGame:
     def _bad_state(self) -> bool:
         """Whether ``qpos``/``qvel`` hold a NaN, an infinity or a value MuJoCo deems huge."""
         data = self.data
-        return not (np.abs(data.qpos).max() <= _MAX_STATE_VALUE
-                    and np.abs(data.qvel).max() <= _MAX_STATE_VALUE)
+        return not (
+            np.abs(data.qpos).max() <= _MAX_STATE_VALUE
+            and np.abs(data.qvel).max() <= _MAX_STATE_VALUE
+        )
 
     def _place_agent(self, seat: int, x: float, y: float, z: float, yaw: float) -> None:
         start = self.agents[seat].qpos_slice.start
@@ -354,18 +378,25 @@ class TwoPlayerGame:
         # quantities stay as mj_step left them, as in the simulator the agents were trained on.
         mujoco.mj_rnePostConstraint(self.model, self.data)
 
-    def _unstable(self, reason: str = "unstable simulation") -> tuple[
-        tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]
-    ]:
+    def _unstable(
+        self, reason: str = "unstable simulation"
+    ) -> tuple[tuple[np.ndarray, np.ndarray], bool, bool, tuple[dict, dict]]:
         infos = tuple(
-            {"reward_dense": 0.0, "reward_sparse": 0.0, "outcome": "draw", "unstable": True,
-             "end_reason": reason} for _ in SEATS
+            {
+                "reward_dense": 0.0,
+                "reward_sparse": 0.0,
+                "outcome": "draw",
+                "unstable": True,
+                "end_reason": reason,
+            }
+            for _ in SEATS
         )
         observations = tuple(np.zeros(space.shape) for space in self.observation_spaces)
         return observations, True, False, infos  # type: ignore[return-value]
 
-    def body_terms(self, seat: int, action: np.ndarray,
-                   direction: float | None = None) -> dict[str, float]:
+    def body_terms(
+        self, seat: int, action: np.ndarray, direction: float | None = None
+    ) -> dict[str, float]:
         """The body's own exploration terms (paper appendix): ``c = -ctrl - contact`` as
         ``reward_ctrl`` and ``reward_contact``, ``C_alive`` as ``reward_survive`` and, when a
         ``direction`` (+1 or -1 along x) is given, ``reward_forward``: the velocity of the
@@ -375,8 +406,9 @@ class TwoPlayerGame:
         force = agent.clipped_cfrc_ext(self.data)
         terms = {
             "reward_ctrl": -(self.ctrl_cost_weight * float(np.dot(action, action))),
-            "reward_contact": -min(self.contact_cost_weight * float(np.dot(force, force)),
-                                   self.contact_cost_max),
+            "reward_contact": -min(
+                self.contact_cost_weight * float(np.dot(force, force)), self.contact_cost_max
+            ),
             "reward_survive": self.survive_reward(agent.torso_z(self.data)),
         }
         if direction is not None:
@@ -401,8 +433,11 @@ class TwoPlayerGame:
         pairs = self._touch_pairs.get((a, b))
         if pairs is None:  # the (geom1, geom2) pairs between a and b, both orders, built once
             owner = self.scene.geom_owner
-            pairs = frozenset((int(i), int(j)) for i in np.flatnonzero(owner == a)
-                              for j in np.flatnonzero(owner == b))
+            pairs = frozenset(
+                (int(i), int(j))
+                for i in np.flatnonzero(owner == a)
+                for j in np.flatnonzero(owner == b)
+            )
             pairs |= frozenset((j, i) for i, j in pairs)
             self._touch_pairs[(a, b)] = self._touch_pairs[(b, a)] = pairs
         contact = self.data.contact  # holds the ncon active contacts

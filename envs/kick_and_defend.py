@@ -53,8 +53,14 @@ class KickAndDefendGame(TwoPlayerGame):
     name = "kick-and-defend"
     KICKER, KEEPER = 0, 1
 
-    def __init__(self, goal_x: float = 4.0, half_width: float = 3.0, keeper_area: float = 3.0,
-                 stop_speed: float = 1.0, **kwargs) -> None:
+    def __init__(
+        self,
+        goal_x: float = 4.0,
+        half_width: float = 3.0,
+        keeper_area: float = 3.0,
+        stop_speed: float = 1.0,
+        **kwargs,
+    ) -> None:
         if not half_width > 0:
             raise ValueError(f"goal half_width must be > 0, got {half_width}")
         if not keeper_area > 0:
@@ -100,21 +106,33 @@ class KickAndDefendGame(TwoPlayerGame):
         my_xy = me.torso_xy(data)
         other_qpos = other.qpos(data)
         ball = self.ball_position
-        return np.concatenate(me.own_blocks(data, drop_xy=True) + [
-            other_qpos[:2] - my_xy, other_qpos[2:],
-            ball[:2] - my_xy, ball[2:3],
-            [self.goal_x - ball[0], self.half_width - ball[1], -self.half_width - ball[1]],
-        ])
+        return np.concatenate(
+            me.own_blocks(data, drop_xy=True)
+            + [
+                other_qpos[:2] - my_xy,
+                other_qpos[2:],
+                ball[:2] - my_xy,
+                ball[2:3],
+                [self.goal_x - ball[0], self.half_width - ball[1], -self.half_width - ball[1]],
+            ]
+        )
 
     def _observation_structure(self, seat: int) -> dict[str, int]:
         me, other = self.agents[seat], self.agents[1 - seat]
-        return {**me.own_structure(drop_xy=True), "opponent_relative_xy": 2,
-                "opponent_qpos": other.nq - 2, "ball_relative_xy": 2, "ball_z": 1,
-                "goal_minus_ball_x": 1, "posts_minus_ball_y": 2}
+        return {
+            **me.own_structure(drop_xy=True),
+            "opponent_relative_xy": 2,
+            "opponent_qpos": other.nq - 2,
+            "ball_relative_xy": 2,
+            "ball_z": 1,
+            "goal_minus_ball_x": 1,
+            "posts_minus_ball_y": 2,
+        }
 
     def keeper_in_area(self) -> bool:
-        return bool(self.goal_x - self.agents[self.KEEPER].torso_xy(self.data)[0]
-                    <= self.keeper_area)
+        return bool(
+            self.goal_x - self.agents[self.KEEPER].torso_xy(self.data)[0] <= self.keeper_area
+        )
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         ball_to_goal = abs(float(self.ball_position[0]) - self.goal_x)

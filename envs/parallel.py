@@ -22,8 +22,11 @@ class ParallelGame(ParallelEnv):
     :param alpha: weight of the dense exploration reward, in [0, 1].
     """
 
-    metadata = {"name": "sb3_selfplay_parallel", "render_modes": ["rgb_array"],
-                "is_parallelizable": True}
+    metadata = {
+        "name": "sb3_selfplay_parallel",
+        "render_modes": ["rgb_array"],
+        "is_parallelizable": True,
+    }
 
     def __init__(self, game: TwoPlayerGame, alpha: float = 1.0) -> None:
         self.game = game
@@ -31,8 +34,11 @@ class ParallelGame(ParallelEnv):
         self.possible_agents = list(game.roles)
         self.agents: list[str] = []
         self.render_mode = game.render_mode
-        self.metadata = {**self.metadata, "name": game.name,
-                         "render_fps": game.metadata["render_fps"]}
+        self.metadata = {
+            **self.metadata,
+            "name": game.name,
+            "render_fps": game.metadata["render_fps"],
+        }
 
     def set_alpha(self, alpha: float) -> None:
         """Set the weight of the dense exploration reward, in [0, 1]."""
@@ -48,21 +54,24 @@ class ParallelGame(ParallelEnv):
         try:
             return self.possible_agents.index(agent)
         except ValueError:
-            raise ValueError(f"unknown agent {agent!r}; expected one of "
-                             f"{self.possible_agents}") from None
+            raise ValueError(
+                f"unknown agent {agent!r}; expected one of {self.possible_agents}"
+            ) from None
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         observations, infos = self.game.reset(seed=seed)
         self.agents = list(self.possible_agents)
         return dict(zip(self.agents, observations, strict=True)), dict(
-            zip(self.agents, infos, strict=True))
+            zip(self.agents, infos, strict=True)
+        )
 
     def step(self, actions: dict[str, np.ndarray]):
         missing = set(self.agents) - set(actions)
         if missing:
             raise ValueError(f"actions missing for agents {sorted(missing)}")
         observations, terminated, truncated, infos = self.game.step(
-            [actions[agent] for agent in self.possible_agents])
+            [actions[agent] for agent in self.possible_agents]
+        )
         names = self.possible_agents
         rewards = {
             name: mix_rewards(self.alpha, info["reward_dense"], info["reward_sparse"])

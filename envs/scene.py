@@ -47,19 +47,41 @@ class Arena:
     """Base arena: a floor, lights, a skybox. Subclasses add their own pieces in ``build``."""
 
     def build(self, spec: mujoco.MjSpec) -> None:
-        spec.add_texture(name="skybox", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.4, 0.5, 0.6],
-                         rgb2=[0.0, 0.0, 0.0], width=100, height=100)
-        spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.2, 0.3, 0.4],
-                         rgb2=[0.1, 0.15, 0.2], width=300, height=300)
+        spec.add_texture(
+            name="skybox",
+            type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            rgb1=[0.4, 0.5, 0.6],
+            rgb2=[0.0, 0.0, 0.0],
+            width=100,
+            height=100,
+        )
+        spec.add_texture(
+            name="floor",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            rgb1=[0.2, 0.3, 0.4],
+            rgb2=[0.1, 0.15, 0.2],
+            width=300,
+            height=300,
+        )
         material = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.1)
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor"
         world = spec.worldbody
-        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8],
-                        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
-        world.add_geom(name="floor", type=_GEOM.mjGEOM_PLANE, size=[20, 20, 0.125],
-                       material="floor", condim=3, friction=[1, 0.1, 0.1])
+        world.add_light(
+            pos=[0, 0, 6],
+            dir=[0, 0, -1],
+            diffuse=[0.8, 0.8, 0.8],
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        )
+        world.add_geom(
+            name="floor",
+            type=_GEOM.mjGEOM_PLANE,
+            size=[20, 20, 0.125],
+            material="floor",
+            condim=3,
+            friction=[1, 0.1, 0.1],
+        )
 
 
 @dataclass
@@ -75,10 +97,15 @@ class Ring(Arena):
 
     def build(self, spec: mujoco.MjSpec) -> None:
         super().build(spec)
-        spec.worldbody.add_geom(name="arena", type=_GEOM.mjGEOM_CYLINDER,
-                                size=[self.radius, self.height / 2, 0],
-                                pos=[0, 0, self.height / 2], rgba=[0.75, 0.65, 0.5, 1],
-                                condim=3, friction=[1, 0.1, 0.1])
+        spec.worldbody.add_geom(
+            name="arena",
+            type=_GEOM.mjGEOM_CYLINDER,
+            size=[self.radius, self.height / 2, 0],
+            pos=[0, 0, self.height / 2],
+            rgba=[0.75, 0.65, 0.5, 1],
+            condim=3,
+            friction=[1, 0.1, 0.1],
+        )
 
     @staticmethod
     def set_radius(model: mujoco.MjModel, radius: float) -> None:
@@ -106,10 +133,15 @@ class Field(Arena):
     def build(self, spec: mujoco.MjSpec) -> None:
         super().build(spec)
         for sign in (-1, 1):
-            spec.worldbody.add_geom(name=f"goal_line_{'pos' if sign > 0 else 'neg'}",
-                                    type=_GEOM.mjGEOM_BOX, size=[0.03, self.width / 2, 0.005],
-                                    pos=[sign * self.goal_x, 0, 0.005], rgba=[1, 1, 1, 1],
-                                    contype=0, conaffinity=0)
+            spec.worldbody.add_geom(
+                name=f"goal_line_{'pos' if sign > 0 else 'neg'}",
+                type=_GEOM.mjGEOM_BOX,
+                size=[0.03, self.width / 2, 0.005],
+                pos=[sign * self.goal_x, 0, 0.005],
+                rgba=[1, 1, 1, 1],
+                contype=0,
+                conaffinity=0,
+            )
 
 
 @dataclass
@@ -124,14 +156,24 @@ class GoalPosts(Field):
     def build(self, spec: mujoco.MjSpec) -> None:
         super().build(spec)
         for sign in (-1, 1):
-            spec.worldbody.add_geom(name=f"post_{'left' if sign > 0 else 'right'}",
-                                    type=_GEOM.mjGEOM_CYLINDER, size=[0.06, 0.6, 0],
-                                    pos=[self.goal_x, sign * self.half_width, 0.6],
-                                    rgba=[0.9, 0.9, 0.9, 1], contype=0, conaffinity=0)
-            spec.worldbody.add_geom(name=f"area_{'left' if sign > 0 else 'right'}",
-                                    type=_GEOM.mjGEOM_BOX, size=[1.5, 0.02, 0.005],
-                                    pos=[self.goal_x - 1.5, sign * self.half_width, 0.005],
-                                    rgba=[1, 1, 0, 1], contype=0, conaffinity=0)
+            spec.worldbody.add_geom(
+                name=f"post_{'left' if sign > 0 else 'right'}",
+                type=_GEOM.mjGEOM_CYLINDER,
+                size=[0.06, 0.6, 0],
+                pos=[self.goal_x, sign * self.half_width, 0.6],
+                rgba=[0.9, 0.9, 0.9, 1],
+                contype=0,
+                conaffinity=0,
+            )
+            spec.worldbody.add_geom(
+                name=f"area_{'left' if sign > 0 else 'right'}",
+                type=_GEOM.mjGEOM_BOX,
+                size=[1.5, 0.02, 0.005],
+                pos=[self.goal_x - 1.5, sign * self.half_width, 0.005],
+                rgba=[1, 1, 0, 1],
+                contype=0,
+                conaffinity=0,
+            )
 
 
 @dataclass(frozen=True)
@@ -152,9 +194,15 @@ class Ball:
         # and the released kickers score far less often (docs/fidelity.md, section 5).
         joint = body.add_freejoint(name="ball")
         joint.damping[0] = 0.001  # linear damping; the rest of MjsJoint.damping is unused
-        body.add_geom(name="ball", type=_GEOM.mjGEOM_SPHERE, size=[self.radius, 0, 0],
-                      mass=self.mass, rgba=[0.9, 0.9, 0.2, 1], condim=3,
-                      friction=[1.0, 0.005, 0.0001])
+        body.add_geom(
+            name="ball",
+            type=_GEOM.mjGEOM_SPHERE,
+            size=[self.radius, 0, 0],
+            mass=self.mass,
+            rgba=[0.9, 0.9, 0.2, 1],
+            condim=3,
+            friction=[1.0, 0.005, 0.0001],
+        )
 
 
 @dataclass
@@ -173,8 +221,13 @@ class Scene:
 _AGENT_COLOURS = ([0.85, 0.35, 0.25, 1.0], [0.25, 0.45, 0.85, 1.0])
 
 
-def build_scene(arena: Arena, bodies: Sequence[BodyModel], options: PhysicsOptions,
-                ball: Ball | None = None, capsule_mass_fix: bool = True) -> Scene:
+def build_scene(
+    arena: Arena,
+    bodies: Sequence[BodyModel],
+    options: PhysicsOptions,
+    ball: Ball | None = None,
+    capsule_mass_fix: bool = True,
+) -> Scene:
     """Compose ``arena`` and two bodies (attached at the origin; reset places them).
 
     :param arena: the arena pieces.

@@ -49,9 +49,15 @@ class SumoGame(TwoPlayerGame):
     tracks_contacts = True
     RING_HEIGHT = 0.5
 
-    def __init__(self, body: str = "ant", radius_range: tuple[float, float] | None = None,
-                 require_contact: bool = True, drop_height: float = 2.5, iterations: int = 1000,
-                 **kwargs) -> None:
+    def __init__(
+        self,
+        body: str = "ant",
+        radius_range: tuple[float, float] | None = None,
+        require_contact: bool = True,
+        drop_height: float = 2.5,
+        iterations: int = 1000,
+        **kwargs,
+    ) -> None:
         if body not in BODIES:
             raise ValueError(f"unknown body {body!r}; expected one of {sorted(BODIES)}")
         self.body = BODIES[body]
@@ -69,8 +75,9 @@ class SumoGame(TwoPlayerGame):
 
     def _build_scene(self) -> Scene:
         ring = Ring(radius=self.radius_range[1], height=self.RING_HEIGHT)
-        return build_scene(ring, (self.body, self.body),
-                           PhysicsOptions(timestep=0.003, iterations=self.iterations))
+        return build_scene(
+            ring, (self.body, self.body), PhysicsOptions(timestep=0.003, iterations=self.iterations)
+        )
 
     def set_radius(self, radius: float) -> None:
         """Resize the ring now (normally drawn at reset)."""
@@ -101,17 +108,33 @@ class SumoGame(TwoPlayerGame):
         data = self.data
         my_xy, other_xy = me.torso_xy(data), other.torso_xy(data)
         radius = self.radius
-        return np.concatenate(me.own_blocks(data) + [
-            other.qpos(data), other_xy - my_xy, me.torso_xmat(data),
-            [radius, radius - me.torso_radius(data), radius - other.torso_radius(data),
-             self.max_steps - self.steps],
-        ])
+        return np.concatenate(
+            me.own_blocks(data)
+            + [
+                other.qpos(data),
+                other_xy - my_xy,
+                me.torso_xmat(data),
+                [
+                    radius,
+                    radius - me.torso_radius(data),
+                    radius - other.torso_radius(data),
+                    self.max_steps - self.steps,
+                ],
+            ]
+        )
 
     def _observation_structure(self, seat: int) -> dict[str, int]:
         me, other = self.agents[seat], self.agents[1 - seat]
-        return {**me.own_structure(), "opponent_qpos": other.nq, "opponent_relative_xy": 2,
-                "torso_xmat": 9, "ring_radius": 1, "ring_margin": 1, "opponent_ring_margin": 1,
-                "steps_left": 1}
+        return {
+            **me.own_structure(),
+            "opponent_qpos": other.nq,
+            "opponent_relative_xy": 2,
+            "torso_xmat": 9,
+            "ring_radius": 1,
+            "ring_margin": 1,
+            "opponent_ring_margin": 1,
+            "steps_left": 1,
+        }
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action)

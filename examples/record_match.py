@@ -19,8 +19,10 @@ import gymnasium
 try:
     import imageio.v2 as imageio
 except ImportError:
-    raise SystemExit("this example writes videos with imageio, an extra of sb3-selfplay: "
-                     "pip install 'sb3-selfplay[video]'") from None
+    raise SystemExit(
+        "this example writes videos with imageio, an extra of sb3-selfplay: "
+        "pip install 'sb3-selfplay[video]'"
+    ) from None
 
 import sb3_selfplay  # noqa: F401  (registers the sb3_selfplay/... ids)
 
@@ -51,13 +53,20 @@ def record(env_id: str, steps: int, out: str, seed: int, fps: int | None = None)
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="sb3_selfplay/SumoAnts-v0",
-                        help="registered id, e.g. sb3_selfplay/KickAndDefendKicker-v0")
+    parser.add_argument(
+        "--env",
+        default="sb3_selfplay/SumoAnts-v0",
+        help="registered id, e.g. sb3_selfplay/KickAndDefendKicker-v0",
+    )
     parser.add_argument("--steps", type=int, default=150, help="agent steps to record")
     parser.add_argument("--out", default="match.mp4", help="video file to write")
     parser.add_argument("--seed", type=int, default=0, help="seed of the match")
-    parser.add_argument("--fps", type=int, default=None,
-                        help="frame rate (default: the env's render_fps, real time)")
+    parser.add_argument(
+        "--fps",
+        type=int,
+        default=None,
+        help="frame rate (default: the env's render_fps, real time)",
+    )
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error("--steps must be >= 1")

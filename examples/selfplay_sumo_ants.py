@@ -49,8 +49,9 @@ def dense_return(snapshot: Path, episodes: int, seed: int) -> tuple[float, float
     """Mean exploration reward per episode of a snapshot against a motionless ant, and the
     half-width of its 95% interval."""
     env = SelfPlayEnv("sumo-ants", opponent="zero", seat="random", alpha=1.0)
-    player = make_opponent(str(snapshot), env.observation_space, env.action_space,
-                           deterministic=True)
+    player = make_opponent(
+        str(snapshot), env.observation_space, env.action_space, deterministic=True
+    )
     totals = []
     for episode in range(episodes):
         observation, _ = env.reset(seed=seed + episode)
@@ -85,45 +86,62 @@ def main() -> None:
 
     # 1. Environments: the learner's seat of Sumo Ants, drawn at random every episode;
     #    opponents come from the snapshot store once training starts.
-    venv = make_vec_env(ENV_ID, n_envs=recipe["n_envs"], seed=args.seed, vec_env_cls=DummyVecEnv,
-                        env_kwargs={"delta": recipe["delta"], "seat": "random"})
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
-                        gamma=recipe["gamma"])
+    venv = make_vec_env(
+        ENV_ID,
+        n_envs=recipe["n_envs"],
+        seed=args.seed,
+        vec_env_cls=DummyVecEnv,
+        env_kwargs={"delta": recipe["delta"], "seat": "random"},
+    )
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=recipe["gamma"])
 
     # 2. The paper's MLP (2 x 128, separate policy and value nets) on PPO, with the preset.
-    model = PPO("MlpPolicy", venv, n_steps=recipe["n_steps"], batch_size=recipe["batch_size"],
-                n_epochs=recipe["n_epochs"], learning_rate=recipe["learning_rate"],
-                gamma=recipe["gamma"], gae_lambda=recipe["gae_lambda"],
-                clip_range=recipe["clip_range"], ent_coef=recipe["ent_coef"],
-                policy_kwargs=policy_kwargs("ppo", recipe["width"]), seed=args.seed)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=recipe["n_steps"],
+        batch_size=recipe["batch_size"],
+        n_epochs=recipe["n_epochs"],
+        learning_rate=recipe["learning_rate"],
+        gamma=recipe["gamma"],
+        gae_lambda=recipe["gae_lambda"],
+        clip_range=recipe["clip_range"],
+        ent_coef=recipe["ent_coef"],
+        policy_kwargs=policy_kwargs("ppo", recipe["width"]),
+        seed=args.seed,
+    )
 
     # 3. Self-play: a snapshot every rollout; a few minutes are far shorter than the preset's
     #    annealing (1M steps), so alpha and the randomization curriculum run over 40% of them.
     phase = int(0.4 * args.timesteps)
-    selfplay = SelfPlayCallback(str(snapshots), anneal_timesteps=phase,
-                                curriculum_timesteps=phase, delta=recipe["delta"])
+    selfplay = SelfPlayCallback(
+        str(snapshots), anneal_timesteps=phase, curriculum_timesteps=phase, delta=recipe["delta"]
+    )
 
     # 4. Measure before training, on a copy kept apart from the training store.
     tags = {"game": "sumo-ants", "role": None}
     before = evaluation.save_model(model, vec_normalize=venv, name="learner", **tags).path
     dense_before = dense_return(before, args.eval_games, seed=10_000)
-    wins_before = play_match("sumo-ants", str(before), "random", n_games=args.eval_games,
-                             seed=20_000, progress=True)
+    wins_before = play_match(
+        "sumo-ants", str(before), "random", n_games=args.eval_games, seed=20_000, progress=True
+    )
 
     model.learn(args.timesteps, callback=selfplay, progress_bar=True)
 
     after = evaluation.save_model(model, vec_normalize=venv, name="learner", **tags).path
     venv.close()
     dense_after = dense_return(after, args.eval_games, seed=10_000)
-    wins_after = play_match("sumo-ants", str(after), "random", n_games=args.eval_games,
-                            seed=20_000, progress=True)
+    wins_after = play_match(
+        "sumo-ants", str(after), "random", n_games=args.eval_games, seed=20_000, progress=True
+    )
 
     # 5. Plot: training outcomes against past selves, alpha, and the two measurements.
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (curve, bars) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained",
-                                      width_ratios=(2, 1))
+    fig, (curve, bars) = plt.subplots(
+        1, 2, figsize=(10, 4), layout="constrained", width_ratios=(2, 1)
+    )
     history = selfplay.outcomes.history
     if history:
         steps, wins, draws, losses = zip(*history, strict=True)
@@ -134,15 +152,22 @@ def main() -> None:
     curve.set_ylim(-0.05, 1.05)
     curve.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3, frameon=False)
     curve.set_title("Sumo Ants self-play")
-    bars.bar(["before", "after"], [dense_before[0], dense_after[0]],
-             yerr=[dense_before[1], dense_after[1]], capsize=6, color=["grey", "tab:blue"])
+    bars.bar(
+        ["before", "after"],
+        [dense_before[0], dense_after[0]],
+        yerr=[dense_before[1], dense_after[1]],
+        capsize=6,
+        color=["grey", "tab:blue"],
+    )
     bars.set_title("exploration reward / episode\nvs a motionless ant (95% CI)")
     plot = out / "training.png"
     fig.savefig(plot, dpi=100)
 
-    print(f"exploration reward per episode vs a motionless ant: before "
-          f"{dense_before[0]:.0f} ± {dense_before[1]:.0f}, after {dense_after[0]:.0f} ± "
-          f"{dense_after[1]:.0f} ({args.eval_games} episodes, 95% CI)")
+    print(
+        f"exploration reward per episode vs a motionless ant: before "
+        f"{dense_before[0]:.0f} ± {dense_before[1]:.0f}, after {dense_after[0]:.0f} ± "
+        f"{dense_after[1]:.0f} ({args.eval_games} episodes, 95% CI)"
+    )
     print(f"win rate vs a random ant: before {wins_before}")
     print(f"                          after  {wins_after}")
     print(f"snapshots in {snapshots}, evaluation copies in {out / 'eval'}, plot: {plot}")

@@ -86,8 +86,14 @@ class SnapshotCallback(BaseCallback):
     :param verbose: 1 prints each save.
     """
 
-    def __init__(self, snapshot_dir: str, every_n_rollouts: int = 1, name: str = "main",
-                 save_initial: bool = True, verbose: int = 0) -> None:
+    def __init__(
+        self,
+        snapshot_dir: str,
+        every_n_rollouts: int = 1,
+        name: str = "main",
+        save_initial: bool = True,
+        verbose: int = 0,
+    ) -> None:
         super().__init__(verbose)
         self.store = SnapshotStore(snapshot_dir)
         self.every_n_rollouts = _positive_int(every_n_rollouts, "every_n_rollouts")
@@ -171,8 +177,9 @@ class ExplorationAnnealing(_EnvSchedule):
     method = "set_alpha"
     log_key = "selfplay/alpha"
 
-    def __init__(self, anneal_timesteps: int, start: float = 1.0, end: float = 0.0,
-                 verbose: int = 0) -> None:
+    def __init__(
+        self, anneal_timesteps: int, start: float = 1.0, end: float = 0.0, verbose: int = 0
+    ) -> None:
         super().__init__(anneal_timesteps, start, end, verbose)
 
 
@@ -189,8 +196,9 @@ class RandomizationCurriculum(_EnvSchedule):
     method = "set_randomization"
     log_key = "selfplay/randomization"
 
-    def __init__(self, curriculum_timesteps: int, start: float = 0.0, end: float = 1.0,
-                 verbose: int = 0) -> None:
+    def __init__(
+        self, curriculum_timesteps: int, start: float = 0.0, end: float = 1.0, verbose: int = 0
+    ) -> None:
         super().__init__(curriculum_timesteps, start, end, verbose)
 
 
@@ -206,8 +214,9 @@ class OutcomeLogger(BaseCallback):
     :param verbose: verbosity.
     """
 
-    def __init__(self, snapshot_dir: str | None = None, name: str = "main",
-                 verbose: int = 0) -> None:
+    def __init__(
+        self, snapshot_dir: str | None = None, name: str = "main", verbose: int = 0
+    ) -> None:
         super().__init__(verbose)
         self.store = SnapshotStore(snapshot_dir) if snapshot_dir else None
         self.name = name
@@ -293,17 +302,26 @@ class SelfPlayCallback(CallbackList):
     or rl-zoo3's ``-i``, see :func:`timesteps_before`) picks α up where it stopped.
     """
 
-    def __init__(self, snapshot_dir: str | None = None, snapshot_every: int = 1,
-                 anneal_timesteps: int | None = None, anneal_rollouts: int = 500,
-                 curriculum_timesteps: int | None = None, randomization_start: float = 0.0,
-                 delta: float | None = None, name: str = "main",
-                 pool: list[str] | None = None, opponent_dir: str | None = None,
-                 set_opponents: bool = True,
-                 verbose: int = 0) -> None:
+    def __init__(
+        self,
+        snapshot_dir: str | None = None,
+        snapshot_every: int = 1,
+        anneal_timesteps: int | None = None,
+        anneal_rollouts: int = 500,
+        curriculum_timesteps: int | None = None,
+        randomization_start: float = 0.0,
+        delta: float | None = None,
+        name: str = "main",
+        pool: list[str] | None = None,
+        opponent_dir: str | None = None,
+        set_opponents: bool = True,
+        verbose: int = 0,
+    ) -> None:
         # without a snapshot_dir the store is bound at the start of training (_bind_store)
         self.snapshot_dir: str | None = None if snapshot_dir is None else str(Path(snapshot_dir))
-        self.snapshots = SnapshotCallback(self.snapshot_dir or ".", snapshot_every, name=name,
-                                          verbose=verbose)
+        self.snapshots = SnapshotCallback(
+            self.snapshot_dir or ".", snapshot_every, name=name, verbose=verbose
+        )
         self.anneal_rollouts = _positive_int(anneal_rollouts, "anneal_rollouts")
         self.annealing = ExplorationAnnealing(anneal_timesteps or 0, verbose=verbose)
         self._anneal_from_rollouts = anneal_timesteps is None
@@ -312,8 +330,9 @@ class SelfPlayCallback(CallbackList):
         callbacks: list[BaseCallback] = [self.snapshots, self.annealing, self.outcomes]
         self.curriculum: RandomizationCurriculum | None = None
         if curriculum_timesteps is not None:
-            self.curriculum = RandomizationCurriculum(curriculum_timesteps,
-                                                      start=randomization_start)
+            self.curriculum = RandomizationCurriculum(
+                curriculum_timesteps, start=randomization_start
+            )
             callbacks.append(self.curriculum)
         self.delta = None if delta is None else unit_interval(delta, "delta")
         if isinstance(pool, str):
@@ -335,8 +354,10 @@ class SelfPlayCallback(CallbackList):
         if self.snapshot_dir is not None:
             return
         if folder is None:
-            raise ValueError("SelfPlayCallback: no snapshot_dir given and no run folder found "
-                             "(not in rl-zoo3 and the SB3 logger has no folder); pass snapshot_dir")
+            raise ValueError(
+                "SelfPlayCallback: no snapshot_dir given and no run folder found "
+                "(not in rl-zoo3 and the SB3 logger has no folder); pass snapshot_dir"
+            )
         self.snapshot_dir = str(folder / "snapshots")
         if self.opponent_dir is None:
             self.opponent_dir = self.snapshot_dir
@@ -354,6 +375,7 @@ class SelfPlayCallback(CallbackList):
         super()._on_training_start()  # saves the initial snapshot before envs look for one
         if self.set_opponents and not self._opponents_set:
             Path(self.opponent_dir).mkdir(parents=True, exist_ok=True)
-            self.training_env.env_method("set_opponent_source", self.opponent_dir, self.delta,
-                                         self.pool)
+            self.training_env.env_method(
+                "set_opponent_source", self.opponent_dir, self.delta, self.pool
+            )
             self._opponents_set = True

@@ -69,9 +69,7 @@ def _game(value: str) -> str:
     :return: the game name.
     """
     if value not in GAMES:
-        raise argparse.ArgumentTypeError(
-            f"unknown game {value!r}; valid games: {', '.join(GAMES)}"
-        )
+        raise argparse.ArgumentTypeError(f"unknown game {value!r}; valid games: {', '.join(GAMES)}")
     return value
 
 
@@ -192,22 +190,32 @@ def _load_player(spec: str, game: str, seat: int | None) -> Any:
             raise CLIError(f"player {spec!r}: no reference agents exist for game {game!r}")
         trained_for = ZOO_FILES.get(path.name, (game, None))
         if trained_for[0] != game:
-            print(f"warning: {path.name} was released for {trained_for[0]}, not {game}",
-                  file=sys.stderr)
+            print(
+                f"warning: {path.name} was released for {trained_for[0]}, not {game}",
+                file=sys.stderr,
+            )
         elif seat is not None and trained_for[1] is not None and trained_for[1] != seat:
-            print(f"warning: {path.name} was trained for seat {trained_for[1]}, "
-                  f"here it plays seat {seat}", file=sys.stderr)
+            print(
+                f"warning: {path.name} was trained for seat {trained_for[1]}, "
+                f"here it plays seat {seat}",
+                file=sys.stderr,
+            )
         return load_reference_agent(path, game, seat)
     path = Path(spec)
     if path.is_dir():
         newest = _newest_snapshot_file(path)
-        hint = (f"e.g. the newest one there, {newest}" if newest is not None
-                else f"it holds no snapshot files (*{SUFFIX}), nor do its subfolders")
+        hint = (
+            f"e.g. the newest one there, {newest}"
+            if newest is not None
+            else f"it holds no snapshot files (*{SUFFIX}), nor do its subfolders"
+        )
         raise CLIError(f"player {spec!r} is a directory; pass one snapshot file: {hint}")
     if not path.is_file():
-        raise CLIError(f"player {spec!r}: no such snapshot file (a player is one of "
-                       f"{', '.join(OPPONENT_KINDS)}, a snapshot file, or {REF_PREFIX}PATH "
-                       "for a reference agent)")
+        raise CLIError(
+            f"player {spec!r}: no such snapshot file (a player is one of "
+            f"{', '.join(OPPONENT_KINDS)}, a snapshot file, or {REF_PREFIX}PATH "
+            "for a reference agent)"
+        )
     return load_snapshot(path)
 
 
@@ -248,8 +256,10 @@ def _check_symmetric(game: str, seat_a: int | str | None) -> int | str:
     if seat_a is None:
         seat_a = "alternate" if symmetric else None
     if seat_a is None or (seat_a == "alternate" and not symmetric):
-        raise CLIError(f"{game} is asymmetric: pass --seat-a 0 (A plays the {roles[0]}) or "
-                       f"--seat-a 1 (A plays the {roles[1]})")
+        raise CLIError(
+            f"{game} is asymmetric: pass --seat-a 0 (A plays the {roles[0]}) or "
+            f"--seat-a 1 (A plays the {roles[1]})"
+        )
     return seat_a
 
 
@@ -271,8 +281,15 @@ def _cmd_envs(args: argparse.Namespace) -> int:
         obs = game.observation_spaces[seat].shape[0]
         space = game.action_spaces[seat]
         bound = f"{float(space.high[0]):g}"
-        rows.append((NAMESPACE + env_id, spec.game, learner, str(obs),
-                     f"{space.shape[0]} in [-{bound}, {bound}]"))
+        rows.append(
+            (
+                NAMESPACE + env_id,
+                spec.game,
+                learner,
+                str(obs),
+                f"{space.shape[0]} in [-{bound}, {bound}]",
+            )
+        )
     header = ("id", "game", "learner", "obs", "action")
     _print_table(header, rows)
     print()
@@ -289,16 +306,27 @@ def _cmd_envs(args: argparse.Namespace) -> int:
 def _print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
     widths = [max(len(str(row[i])) for row in (header, *rows)) for i in range(len(header))]
     for row in (header, *rows):
-        print("  ".join(str(cell).ljust(width) for cell, width in zip(row, widths, strict=True))
-              .rstrip())
+        print(
+            "  ".join(
+                str(cell).ljust(width) for cell, width in zip(row, widths, strict=True)
+            ).rstrip()
+        )
 
 
 #: train flags that override the preset (flag dest -> preset key)
 _PRESET_FLAGS = {
-    "n_envs": "n_envs", "vec_env": "vec_env", "n_steps": "n_steps", "batch_size": "batch_size",
-    "n_epochs": "n_epochs", "learning_rate": "learning_rate", "gamma": "gamma",
-    "width": "width", "delta": "delta", "anneal_timesteps": "anneal_timesteps",
-    "curriculum_timesteps": "curriculum_timesteps", "snapshot_every": "snapshot_every",
+    "n_envs": "n_envs",
+    "vec_env": "vec_env",
+    "n_steps": "n_steps",
+    "batch_size": "batch_size",
+    "n_epochs": "n_epochs",
+    "learning_rate": "learning_rate",
+    "gamma": "gamma",
+    "width": "width",
+    "delta": "delta",
+    "anneal_timesteps": "anneal_timesteps",
+    "curriculum_timesteps": "curriculum_timesteps",
+    "snapshot_every": "snapshot_every",
 }
 
 
@@ -312,8 +340,9 @@ def _probe_writable_dir(directory: Path, option: str) -> None:
         with tempfile.TemporaryFile(dir=directory):
             pass
     except OSError as exc:
-        raise CLIError(f"{option}: cannot write in {str(directory)!r} "
-                       f"({exc.strerror or exc})") from None
+        raise CLIError(
+            f"{option}: cannot write in {str(directory)!r} ({exc.strerror or exc})"
+        ) from None
 
 
 def _validate_train_args(args: argparse.Namespace) -> None:
@@ -326,8 +355,10 @@ def _validate_train_args(args: argparse.Namespace) -> None:
     if args.n_steps is not None and args.n_envs is not None and args.batch_size is not None:
         rollout = args.n_steps * args.n_envs
         if args.batch_size > rollout:
-            raise CLIError(f"--batch-size {args.batch_size} exceeds the rollout size "
-                           f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})")
+            raise CLIError(
+                f"--batch-size {args.batch_size} exceeds the rollout size "
+                f"(--n-steps {args.n_steps} x --n-envs {args.n_envs} = {rollout})"
+            )
     run_dir = Path(args.run_dir)
     if run_dir.exists() and not run_dir.is_dir():
         raise CLIError(f"--run-dir {str(run_dir)!r} exists and is not a folder")
@@ -351,23 +382,39 @@ def _cmd_train(args: argparse.Namespace) -> int:
     overrides = {key: getattr(args, dest) for dest, key in _PRESET_FLAGS.items()}
     torch.set_num_threads(max(1, int(args.torch_threads)))
     kwargs: dict[str, Any] = dict(
-        env_id=args.env_id, run_dir=args.run_dir, pool=args.pool, algo=args.algo,
-        hyperparams=overrides, seed=args.seed, resume=args.resume, max_steps=args.max_steps,
-        checkpoint_every=args.checkpoint_every, device=args.device, verbose=args.verbose)
+        env_id=args.env_id,
+        run_dir=args.run_dir,
+        pool=args.pool,
+        algo=args.algo,
+        hyperparams=overrides,
+        seed=args.seed,
+        resume=args.resume,
+        max_steps=args.max_steps,
+        checkpoint_every=args.checkpoint_every,
+        device=args.device,
+        verbose=args.verbose,
+    )
     try:
         if args.workers > 1:
-            finals = train_in_workers(kwargs, args.timesteps, args.workers,
-                                      progress_bar=not args.no_progress_bar)
+            finals = train_in_workers(
+                kwargs, args.timesteps, args.workers, progress_bar=not args.no_progress_bar
+            )
             game, run_max_steps = _run_game(Path(args.run_dir))
         else:
-            trainer = SelfPlayTrainer(**kwargs, progress_bar=not args.no_progress_bar,
-                                      tensorboard_log=args.tensorboard_log)
+            trainer = SelfPlayTrainer(
+                **kwargs,
+                progress_bar=not args.no_progress_bar,
+                tensorboard_log=args.tensorboard_log,
+            )
             with trainer:
                 try:
                     trainer.learn(args.timesteps)
                 except KeyboardInterrupt:
-                    print(f"interrupted; checkpoints saved in {Path(args.run_dir) / 'checkpoints'}"
-                          f" (continue with --resume)", file=sys.stderr)
+                    print(
+                        f"interrupted; checkpoints saved in {Path(args.run_dir) / 'checkpoints'}"
+                        f" (continue with --resume)",
+                        file=sys.stderr,
+                    )
                     return 130
                 finals = trainer.save_finals()
                 if args.save:
@@ -378,8 +425,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
                         member.venv.save(str(folder / f"{member.name}_vecnormalize.pkl"))
                     print(f"SB3 models and VecNormalize statistics saved in {args.save}")
             game, run_max_steps = trainer.game, trainer.config["max_steps"]
-        rows = evaluate_members(args.run_dir, game, dict(finals), n_games=args.eval_games,
-                                max_steps=run_max_steps)
+        rows = evaluate_members(
+            args.run_dir, game, dict(finals), n_games=args.eval_games, max_steps=run_max_steps
+        )
     except TrainerError as exc:
         raise CLIError(str(exc)) from exc
     print(f"run directory: {args.run_dir} (training store: store/, final policies: final/)")
@@ -390,8 +438,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
         for panel in ("zero", "random"):
             result = row[panel]
             low, high = result.win_interval
-            cells.append(f"{result.wins}/{result.draws}/{result.losses} "
-                         f"(win {result.win_rate:.0%}, 95% CI {low:.0%}-{high:.0%})")
+            cells.append(
+                f"{result.wins}/{result.draws}/{result.losses} "
+                f"(win {result.win_rate:.0%}, 95% CI {low:.0%}-{high:.0%})"
+            )
         table.append(cells)
     _print_table(header, table)
     for name, path in finals.items():
@@ -414,10 +464,17 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     player_b = _load_player(args.player_b, args.game, seat_b)
     label_a, label_b = _unique([_label(args.player_a, player_a), _label(args.player_b, player_b)])
     try:
-        result = play_match(args.game, player_a, player_b, n_games=args.games, seat_a=seat_a,
-                            seed=args.seed, deterministic=not args.stochastic,
-                            game_kwargs=_game_kwargs(args.max_steps),
-                            progress=not args.no_progress_bar)
+        result = play_match(
+            args.game,
+            player_a,
+            player_b,
+            n_games=args.games,
+            seat_a=seat_a,
+            seed=args.seed,
+            deterministic=not args.stochastic,
+            game_kwargs=_game_kwargs(args.max_steps),
+            progress=not args.no_progress_bar,
+        )
     except ValueError as exc:  # a snapshot or reference player that does not fit the game
         raise CLIError(str(exc)) from exc
     seats = "alternating seats" if seat_a == "alternate" else f"{label_a} on seat {seat_a}"
@@ -456,25 +513,33 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
 
         formats = FigureCanvasBase.get_supported_filetypes()
         if Path(args.plot).suffix[1:].lower() not in formats:
-            raise CLIError(f"--plot: cannot save a {Path(args.plot).suffix!r} image; use one of "
-                           f"{', '.join('.' + name for name in sorted(formats))}")
+            raise CLIError(
+                f"--plot: cannot save a {Path(args.plot).suffix!r} image; use one of "
+                f"{', '.join('.' + name for name in sorted(formats))}"
+            )
     loaded = [_load_player(spec, args.game, None) for spec in args.players]
-    names = _unique([_label(spec, player) for spec, player in zip(args.players, loaded,
-                                                                    strict=True)])
+    names = _unique(
+        [_label(spec, player) for spec, player in zip(args.players, loaded, strict=True)]
+    )
     try:
-        result = cross_play(args.game, dict(zip(names, loaded, strict=True)),
-                            n_games=args.games, seed=args.seed,
-                            deterministic=not args.stochastic,
-                            game_kwargs=_game_kwargs(args.max_steps),
-                            progress=not args.no_progress_bar)
+        result = cross_play(
+            args.game,
+            dict(zip(names, loaded, strict=True)),
+            n_games=args.games,
+            seed=args.seed,
+            deterministic=not args.stochastic,
+            game_kwargs=_game_kwargs(args.max_steps),
+            progress=not args.no_progress_bar,
+        )
     except ValueError as exc:
         raise CLIError(str(exc)) from exc
     cls = GAMES[args.game][0]
     symmetric, roles = cls.symmetric, cls.roles
-    how = ("seats alternate" if symmetric
-           else f"rows play the {roles[0]}, columns the {roles[1]}")
-    print(f"cross-play in {args.game}, {args.games} games per pair ({how}); "
-          "win rate of row vs column:")
+    how = "seats alternate" if symmetric else f"rows play the {roles[0]}, columns the {roles[1]}"
+    print(
+        f"cross-play in {args.game}, {args.games} games per pair ({how}); "
+        "win rate of row vs column:"
+    )
     for line in _format_matrix(result):
         print("  " + line)
     print("Elo ratings:")
@@ -499,26 +564,39 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise CLIError(f"--run-dir {str(run_dir)!r} exists and is not a directory")
     if args.reference is not None and not Path(args.reference).is_file():
         raise CLIError(f"--reference: file {args.reference!r} does not exist")
-    if args.reference is not None and ENV_IDS[args.env_id[len(NAMESPACE):]].game \
-            not in REFERENCE_GAMES:
+    if (
+        args.reference is not None
+        and ENV_IDS[args.env_id[len(NAMESPACE) :]].game not in REFERENCE_GAMES
+    ):
         raise CLIError(f"--reference: no released agents exist for {args.env_id}")
     try:
         storage = tune.make_storage(args.storage, run_dir)
         pruner = tune.make_pruner(args.pruner)
     except (tune.StorageError, ValueError) as exc:
         raise CLIError(str(exc)) from None
-    config = tune.TuneConfig(env_id=args.env_id, run_dir=run_dir, budget=args.budget,
-                             reports=args.reports, games=args.games, algo=args.algo,
-                             max_pool=args.max_pool, n_envs=args.n_envs,
-                             max_steps=args.max_steps, reference=args.reference,
-                             seed=args.seed)
+    config = tune.TuneConfig(
+        env_id=args.env_id,
+        run_dir=run_dir,
+        budget=args.budget,
+        reports=args.reports,
+        games=args.games,
+        algo=args.algo,
+        max_pool=args.max_pool,
+        n_envs=args.n_envs,
+        max_steps=args.max_steps,
+        reference=args.reference,
+        seed=args.seed,
+    )
     study_name = args.study_name or tune.default_study_name(args.env_id)
     panel = ", ".join([*tune.PANEL, *([Path(args.reference).name] if args.reference else [])])
-    print(f"tuning {args.env_id}: study {study_name!r}, {args.trials} trials of "
-          f"{args.budget} timesteps in this process, scored against {panel}")
+    print(
+        f"tuning {args.env_id}: study {study_name!r}, {args.trials} trials of "
+        f"{args.budget} timesteps in this process, scored against {panel}"
+    )
     try:
-        study = tune.run_study(config, args.trials, storage, study_name, pruner,
-                               sampler_seed=args.sampler_seed)
+        study = tune.run_study(
+            config, args.trials, storage, study_name, pruner, sampler_seed=args.sampler_seed
+        )
     except ValueError as exc:  # this worker's settings differ from the study's
         raise CLIError(str(exc)) from None
     tune.summarize(study, run_dir)
@@ -527,14 +605,29 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 # -------------------------------------------------------------------------------- parser
 def _add_match_options(parser: argparse.ArgumentParser, games_default: int) -> None:
-    parser.add_argument("--games", type=_positive_int, default=games_default,
-                        help=f"games to play (per pair for crossplay; default {games_default})")
-    parser.add_argument("--seed", type=_non_negative_int, default=0,
-                        help="seed of the first game (game i uses seed + i)")
-    parser.add_argument("--max-steps", type=_positive_int, default=None,
-                        help="episode length limit of the game (default: the game's own)")
-    parser.add_argument("--stochastic", action="store_true",
-                        help="snapshot players sample actions instead of playing the mean")
+    parser.add_argument(
+        "--games",
+        type=_positive_int,
+        default=games_default,
+        help=f"games to play (per pair for crossplay; default {games_default})",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_non_negative_int,
+        default=0,
+        help="seed of the first game (game i uses seed + i)",
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=_positive_int,
+        default=None,
+        help="episode length limit of the game (default: the game's own)",
+    )
+    parser.add_argument(
+        "--stochastic",
+        action="store_true",
+        help="snapshot players sample actions instead of playing the mean",
+    )
     parser.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
 
 
@@ -548,146 +641,283 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    envs = commands.add_parser("envs", help="list the registered env ids and games",
-                               description="List the registered env ids with their sizes.")
+    envs = commands.add_parser(
+        "envs",
+        help="list the registered env ids and games",
+        description="List the registered env ids with their sizes.",
+    )
     envs.set_defaults(func=_cmd_envs)
 
     train = commands.add_parser(
-        "train", help="self-play training of a pool of policies in a run directory",
+        "train",
+        help="self-play training of a pool of policies in a run directory",
         description="Self-play as in the paper: a pool of K policies per role (asymmetric games "
-                    "train both roles together), each playing frozen past versions of the pool "
-                    "drawn by delta; the exploration reward is annealed and the world "
-                    "randomization raised. Hyperparameters default to the preset in "
-                    "sb3_selfplay/presets.py (docs/hyperparameters.md). Checkpoints every few "
-                    "rollouts and on Ctrl-C; --resume continues. Ends with a table of each "
-                    "member's win/draw/loss against zero and random opponents.")
-    train.add_argument("env_id", metavar="ENV_ID", type=_env_id,
-                       help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)")
-    train.add_argument("--run-dir", required=True, metavar="DIR",
-                       help="run directory: store/, final/, checkpoints/, logs/, run.json")
-    train.add_argument("--pool", type=_positive_int, default=1, metavar="K",
-                       help="policies per role (paper: 3); default 1")
-    train.add_argument("--algo", choices=ALGOS, default="ppo",
-                       help="ppo (MLP policy) or recurrentppo (LSTM policy); default ppo")
-    train.add_argument("--timesteps", type=_positive_int, default=1_000_000,
-                       help="timesteps per member (counted over the whole run); default 1e6")
-    train.add_argument("--workers", type=_positive_int, default=1, metavar="W",
-                       help="processes sharing the run directory (members are split among "
-                            "them); default 1: members train round-robin in this process")
-    train.add_argument("--resume", action="store_true",
-                       help="continue the run in --run-dir from its checkpoints")
+        "train both roles together), each playing frozen past versions of the pool "
+        "drawn by delta; the exploration reward is annealed and the world "
+        "randomization raised. Hyperparameters default to the preset in "
+        "sb3_selfplay/presets.py (docs/hyperparameters.md). Checkpoints every few "
+        "rollouts and on Ctrl-C; --resume continues. Ends with a table of each "
+        "member's win/draw/loss against zero and random opponents.",
+    )
+    train.add_argument(
+        "env_id",
+        metavar="ENV_ID",
+        type=_env_id,
+        help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)",
+    )
+    train.add_argument(
+        "--run-dir",
+        required=True,
+        metavar="DIR",
+        help="run directory: store/, final/, checkpoints/, logs/, run.json",
+    )
+    train.add_argument(
+        "--pool",
+        type=_positive_int,
+        default=1,
+        metavar="K",
+        help="policies per role (paper: 3); default 1",
+    )
+    train.add_argument(
+        "--algo",
+        choices=ALGOS,
+        default="ppo",
+        help="ppo (MLP policy) or recurrentppo (LSTM policy); default ppo",
+    )
+    train.add_argument(
+        "--timesteps",
+        type=_positive_int,
+        default=1_000_000,
+        help="timesteps per member (counted over the whole run); default 1e6",
+    )
+    train.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        metavar="W",
+        help="processes sharing the run directory (members are split among "
+        "them); default 1: members train round-robin in this process",
+    )
+    train.add_argument(
+        "--resume", action="store_true", help="continue the run in --run-dir from its checkpoints"
+    )
     preset_group = train.add_argument_group(
-        "hyperparameters", "default: the preset for ENV_ID and --algo (sb3_selfplay.presets)")
-    preset_group.add_argument("--n-envs", type=_positive_int, default=None,
-                              help="envs per member")
-    preset_group.add_argument("--vec-env", choices=("dummy", "subproc"), default=None,
-                              help="run each member's envs in this process or in subprocesses")
-    preset_group.add_argument("--n-steps", type=_positive_int, default=None,
-                              help="rollout length per env")
-    preset_group.add_argument("--batch-size", type=_int_at_least(2), default=None,
-                              help="minibatch size")
-    preset_group.add_argument("--n-epochs", type=_positive_int, default=None,
-                              help="epochs per update (paper: 6 MLP, 3 LSTM)")
+        "hyperparameters", "default: the preset for ENV_ID and --algo (sb3_selfplay.presets)"
+    )
+    preset_group.add_argument("--n-envs", type=_positive_int, default=None, help="envs per member")
+    preset_group.add_argument(
+        "--vec-env",
+        choices=("dummy", "subproc"),
+        default=None,
+        help="run each member's envs in this process or in subprocesses",
+    )
+    preset_group.add_argument(
+        "--n-steps", type=_positive_int, default=None, help="rollout length per env"
+    )
+    preset_group.add_argument(
+        "--batch-size", type=_int_at_least(2), default=None, help="minibatch size"
+    )
+    preset_group.add_argument(
+        "--n-epochs",
+        type=_positive_int,
+        default=None,
+        help="epochs per update (paper: 6 MLP, 3 LSTM)",
+    )
     preset_group.add_argument("--learning-rate", type=_positive_float, default=None)
-    preset_group.add_argument("--gamma", type=_discount, default=None,
-                              help="discount in (0, 1] (paper: 0.995)")
-    preset_group.add_argument("--width", type=_positive_int, default=None,
-                              help="hidden units (paper: 128)")
-    preset_group.add_argument("--delta", type=_unit_float, default=None,
-                              help="opponent sampling threshold in [0, 1]")
-    preset_group.add_argument("--anneal-timesteps", type=_positive_int, default=None,
-                              help="anneal the exploration reward from 1 to 0 over this many "
-                                   "timesteps")
-    preset_group.add_argument("--curriculum-timesteps", type=_non_negative_int, default=None,
-                              help="raise world randomization from 0 to 1 over this many "
-                                   "timesteps (0: full randomization throughout)")
-    preset_group.add_argument("--snapshot-every", type=_positive_int, default=None,
-                              help="rollouts between snapshots (paper: 1)")
-    train.add_argument("--checkpoint-every", type=_positive_int, default=10,
-                       help="rollouts of a member between its checkpoints; default 10")
-    train.add_argument("--eval-games", type=_positive_int, default=20,
-                       help="games against each of zero and random in the final table")
-    train.add_argument("--max-steps", type=_positive_int, default=None,
-                       help="episode length limit of the game (default: the game's own)")
+    preset_group.add_argument(
+        "--gamma", type=_discount, default=None, help="discount in (0, 1] (paper: 0.995)"
+    )
+    preset_group.add_argument(
+        "--width", type=_positive_int, default=None, help="hidden units (paper: 128)"
+    )
+    preset_group.add_argument(
+        "--delta", type=_unit_float, default=None, help="opponent sampling threshold in [0, 1]"
+    )
+    preset_group.add_argument(
+        "--anneal-timesteps",
+        type=_positive_int,
+        default=None,
+        help="anneal the exploration reward from 1 to 0 over this many timesteps",
+    )
+    preset_group.add_argument(
+        "--curriculum-timesteps",
+        type=_non_negative_int,
+        default=None,
+        help="raise world randomization from 0 to 1 over this many "
+        "timesteps (0: full randomization throughout)",
+    )
+    preset_group.add_argument(
+        "--snapshot-every",
+        type=_positive_int,
+        default=None,
+        help="rollouts between snapshots (paper: 1)",
+    )
+    train.add_argument(
+        "--checkpoint-every",
+        type=_positive_int,
+        default=10,
+        help="rollouts of a member between its checkpoints; default 10",
+    )
+    train.add_argument(
+        "--eval-games",
+        type=_positive_int,
+        default=20,
+        help="games against each of zero and random in the final table",
+    )
+    train.add_argument(
+        "--max-steps",
+        type=_positive_int,
+        default=None,
+        help="episode length limit of the game (default: the game's own)",
+    )
     train.add_argument("--seed", type=_non_negative_int, default=0)
-    train.add_argument("--device", type=_torch_device, default="cpu",
-                       help="torch device; default cpu")
-    train.add_argument("--torch-threads", type=_positive_int, default=1,
-                       help="torch CPU threads (small networks: 1 is usually fastest)")
-    train.add_argument("--tensorboard-log", default=None, metavar="DIR",
-                       help="TensorBoard log directory")
-    train.add_argument("--save", default=None, metavar="DIR",
-                       help="also save each member as an SB3 model (.zip) with its "
-                            "VecNormalize statistics in this folder")
+    train.add_argument(
+        "--device", type=_torch_device, default="cpu", help="torch device; default cpu"
+    )
+    train.add_argument(
+        "--torch-threads",
+        type=_positive_int,
+        default=1,
+        help="torch CPU threads (small networks: 1 is usually fastest)",
+    )
+    train.add_argument(
+        "--tensorboard-log", default=None, metavar="DIR", help="TensorBoard log directory"
+    )
+    train.add_argument(
+        "--save",
+        default=None,
+        metavar="DIR",
+        help="also save each member as an SB3 model (.zip) with its "
+        "VecNormalize statistics in this folder",
+    )
     train.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     train.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
     train.set_defaults(func=_cmd_train)
 
     evaluate = commands.add_parser(
-        "evaluate", help="play N games between two players",
+        "evaluate",
+        help="play N games between two players",
         description="Play N games between two players; print wins, draws and losses of A "
-                    "with a 95%% Wilson interval. A player is random, zero, a snapshot file or "
-                    "ref:PATH (a released reference agent).")
-    evaluate.add_argument("game", metavar="GAME", type=_game,
-                          help=f"one of: {', '.join(GAMES)}")
+        "with a 95%% Wilson interval. A player is random, zero, a snapshot file or "
+        "ref:PATH (a released reference agent).",
+    )
+    evaluate.add_argument("game", metavar="GAME", type=_game, help=f"one of: {', '.join(GAMES)}")
     evaluate.add_argument("player_a", metavar="PLAYER_A")
     evaluate.add_argument("player_b", metavar="PLAYER_B")
-    evaluate.add_argument("--seat-a", type=_seat_a, default=None,
-                          help="A's seat: 0, 1 or alternate (default in symmetric games; "
-                               "asymmetric games need 0 or 1)")
+    evaluate.add_argument(
+        "--seat-a",
+        type=_seat_a,
+        default=None,
+        help="A's seat: 0, 1 or alternate (default in symmetric games; "
+        "asymmetric games need 0 or 1)",
+    )
     _add_match_options(evaluate, games_default=100)
     evaluate.set_defaults(func=_cmd_evaluate)
 
     crossplay = commands.add_parser(
-        "crossplay", help="cross-play matrix and Elo ratings among players",
+        "crossplay",
+        help="cross-play matrix and Elo ratings among players",
         description="Every pair of players plays N games; print the win-rate matrix and Elo "
-                    "ratings, optionally save a heatmap.")
+        "ratings, optionally save a heatmap.",
+    )
     crossplay.add_argument("game", metavar="GAME", type=_game, help=f"one of: {', '.join(GAMES)}")
     crossplay.add_argument("players", metavar="PLAYER", nargs="+")
-    crossplay.add_argument("--plot", default=None, metavar="PNG",
-                           help="save the win-rate heatmap to this PNG file")
+    crossplay.add_argument(
+        "--plot", default=None, metavar="PNG", help="save the win-rate heatmap to this PNG file"
+    )
     _add_match_options(crossplay, games_default=20)
     crossplay.set_defaults(func=_cmd_crossplay)
 
     tune_cmd = commands.add_parser(
-        "tune", help="hyperparameter search (Optuna) scored against fixed players",
+        "tune",
+        help="hyperparameter search (Optuna) scored against fixed players",
         description="An Optuna study of self-play PPO settings: each trial trains by self-play "
-                    "and is scored by its win rate against zero, random and (--reference) the "
-                    "released agent; bad trials are pruned. Prints the best trial's train "
-                    "command and saves optimization_history.png and param_importances.png.")
-    tune_cmd.add_argument("env_id", metavar="ENV_ID", type=_env_id,
-                          help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)")
-    tune_cmd.add_argument("--trials", type=_positive_int, default=20,
-                          help="trials this process runs (several workers add up); default 20")
-    tune_cmd.add_argument("--budget", type=_positive_int, default=200_000,
-                          help="timesteps per trial, all pool members together; default 200000")
-    tune_cmd.add_argument("--run-dir", default="runs/tune",
-                          help="trial folders, default SQLite study and plots; default runs/tune")
-    tune_cmd.add_argument("--storage", default=None,
-                          help="default: sqlite file RUN_DIR/study.db; postgresql://USER@HOST:"
-                               "PORT/DB for several machines; journal:PATH or PATH.log for "
-                               "Optuna's journal file (shared filesystem)")
-    tune_cmd.add_argument("--study-name", default=None,
-                          help="study name in the storage; default tune-<EnvId>")
-    tune_cmd.add_argument("--reference", default=None, metavar="PATH",
-                          help="released agent parameter file to add to the panel")
+        "and is scored by its win rate against zero, random and (--reference) the "
+        "released agent; bad trials are pruned. Prints the best trial's train "
+        "command and saves optimization_history.png and param_importances.png.",
+    )
+    tune_cmd.add_argument(
+        "env_id",
+        metavar="ENV_ID",
+        type=_env_id,
+        help="e.g. sb3_selfplay/SumoAnts-v0 (the namespace may be left out)",
+    )
+    tune_cmd.add_argument(
+        "--trials",
+        type=_positive_int,
+        default=20,
+        help="trials this process runs (several workers add up); default 20",
+    )
+    tune_cmd.add_argument(
+        "--budget",
+        type=_positive_int,
+        default=200_000,
+        help="timesteps per trial, all pool members together; default 200000",
+    )
+    tune_cmd.add_argument(
+        "--run-dir",
+        default="runs/tune",
+        help="trial folders, default SQLite study and plots; default runs/tune",
+    )
+    tune_cmd.add_argument(
+        "--storage",
+        default=None,
+        help="default: sqlite file RUN_DIR/study.db; postgresql://USER@HOST:"
+        "PORT/DB for several machines; journal:PATH or PATH.log for "
+        "Optuna's journal file (shared filesystem)",
+    )
+    tune_cmd.add_argument(
+        "--study-name", default=None, help="study name in the storage; default tune-<EnvId>"
+    )
+    tune_cmd.add_argument(
+        "--reference",
+        default=None,
+        metavar="PATH",
+        help="released agent parameter file to add to the panel",
+    )
     tune_cmd.add_argument("--algo", choices=ALGOS, default="ppo")
-    tune_cmd.add_argument("--reports", type=_positive_int, default=4,
-                          help="evaluations per trial (intermediate values for the pruner)")
-    tune_cmd.add_argument("--games", type=_positive_int, default=20,
-                          help="games against each panel player per evaluation; default 20")
-    tune_cmd.add_argument("--pruner", default="median",
-                          help="median (default), halving, threshold:WIN_RATE or none")
-    tune_cmd.add_argument("--max-pool", type=_positive_int, default=3,
-                          help="largest pool size to try (1: no pools); default 3")
-    tune_cmd.add_argument("--n-envs", type=_positive_int, default=None,
-                          help="parallel envs per member (default: the preset's)")
-    tune_cmd.add_argument("--max-steps", type=_positive_int, default=None,
-                          help="episode length limit (smoke tests; default: the game's own)")
-    tune_cmd.add_argument("--seed", type=_non_negative_int, default=0,
-                          help="trial N trains with seed + N")
-    tune_cmd.add_argument("--sampler-seed", type=_non_negative_int, default=None,
-                          help="seed of the TPE sampler (give each worker its own)")
+    tune_cmd.add_argument(
+        "--reports",
+        type=_positive_int,
+        default=4,
+        help="evaluations per trial (intermediate values for the pruner)",
+    )
+    tune_cmd.add_argument(
+        "--games",
+        type=_positive_int,
+        default=20,
+        help="games against each panel player per evaluation; default 20",
+    )
+    tune_cmd.add_argument(
+        "--pruner", default="median", help="median (default), halving, threshold:WIN_RATE or none"
+    )
+    tune_cmd.add_argument(
+        "--max-pool",
+        type=_positive_int,
+        default=3,
+        help="largest pool size to try (1: no pools); default 3",
+    )
+    tune_cmd.add_argument(
+        "--n-envs",
+        type=_positive_int,
+        default=None,
+        help="parallel envs per member (default: the preset's)",
+    )
+    tune_cmd.add_argument(
+        "--max-steps",
+        type=_positive_int,
+        default=None,
+        help="episode length limit (smoke tests; default: the game's own)",
+    )
+    tune_cmd.add_argument(
+        "--seed", type=_non_negative_int, default=0, help="trial N trains with seed + N"
+    )
+    tune_cmd.add_argument(
+        "--sampler-seed",
+        type=_non_negative_int,
+        default=None,
+        help="seed of the TPE sampler (give each worker its own)",
+    )
     tune_cmd.set_defaults(func=_cmd_tune)
     return parser
 

@@ -89,8 +89,20 @@ _ALLOWED_KWARGS: dict[str, frozenset[str]] = {
 
 _MAX_SPACE_ELEMENTS = 2**24
 _SPACE_DTYPES = frozenset(
-    {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "uint16",
-     "uint32", "uint64", "bool"}
+    {
+        "float16",
+        "float32",
+        "float64",
+        "int8",
+        "int16",
+        "int32",
+        "int64",
+        "uint8",
+        "uint16",
+        "uint32",
+        "uint64",
+        "bool",
+    }
 )
 
 
@@ -193,13 +205,13 @@ def box_bounds(space: spaces.Box) -> tuple[np.ndarray, np.ndarray]:
     :param space: the Box
     :return: ``(low, high)``, infinities included
     """
-    return (np.asarray(space.low, dtype=np.float64).copy(),
-            np.asarray(space.high, dtype=np.float64).copy())
+    return (
+        np.asarray(space.low, dtype=np.float64).copy(),
+        np.asarray(space.high, dtype=np.float64).copy(),
+    )
 
 
-def space_from_json(
-    data: Any, bounds: tuple[np.ndarray, np.ndarray] | None = None
-) -> spaces.Space:
+def space_from_json(data: Any, bounds: tuple[np.ndarray, np.ndarray] | None = None) -> spaces.Space:
     """Rebuild a space described by :func:`space_to_json`.
 
     Sizes are bounded (at most ``2**24`` elements) so that a hostile description costs nothing.

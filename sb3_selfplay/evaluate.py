@@ -64,8 +64,10 @@ class MatchResult:
 
     def __str__(self) -> str:
         low, high = self.win_interval
-        return (f"{self.n} games: {self.wins} won, {self.draws} drawn, {self.losses} lost; "
-                f"win rate {self.win_rate:.1%} (95% CI {low:.1%}-{high:.1%})")
+        return (
+            f"{self.n} games: {self.wins} won, {self.draws} drawn, {self.losses} lost; "
+            f"win rate {self.win_rate:.1%} (95% CI {low:.1%}-{high:.1%})"
+        )
 
 
 def _make_game(game: str | TwoPlayerGame, game_kwargs: Mapping[str, Any] | None) -> TwoPlayerGame:
@@ -85,10 +87,17 @@ def _progress_bar(iterable: Iterable[Any], desc: str, total: int | None = None) 
         return tqdm(iterable, desc=desc, total=total)
 
 
-def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games: int = 100,
-               seat_a: int | str = "alternate", seed: int = 0, deterministic: bool = True,
-               game_kwargs: Mapping[str, Any] | None = None,
-               progress: bool = False) -> MatchResult:
+def play_match(
+    game: str | TwoPlayerGame,
+    player_a: Any,
+    player_b: Any,
+    n_games: int = 100,
+    seat_a: int | str = "alternate",
+    seed: int = 0,
+    deterministic: bool = True,
+    game_kwargs: Mapping[str, Any] | None = None,
+    progress: bool = False,
+) -> MatchResult:
     """Play ``n_games`` between two players and count outcomes from A's side.
 
     :param game: game name or a built game.
@@ -104,8 +113,9 @@ def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games:
     """
     env = _make_game(game, game_kwargs)
     if seat_a == "alternate" and not env.symmetric:
-        raise ValueError(f"{env.name} is asymmetric: pass seat_a=0 ({env.roles[0]}) or "
-                         f"seat_a=1 ({env.roles[1]})")
+        raise ValueError(
+            f"{env.name} is asymmetric: pass seat_a=0 ({env.roles[0]}) or seat_a=1 ({env.roles[1]})"
+        )
     if seat_a not in ("alternate", 0, 1):
         raise ValueError(f"seat_a must be 0, 1 or 'alternate', got {seat_a!r}")
     if int(n_games) < 1:
@@ -113,10 +123,20 @@ def play_match(game: str | TwoPlayerGame, player_a: Any, player_b: Any, n_games:
     seats_of_a = [seat_a] * n_games if seat_a != "alternate" else [i % 2 for i in range(n_games)]
     players: dict[int, tuple[Any, Any]] = {}
     for s in set(seats_of_a):
-        a = make_opponent(player_a, env.observation_spaces[s], env.action_spaces[s],
-                          deterministic=deterministic, seed=seed)
-        b = make_opponent(player_b, env.observation_spaces[1 - s], env.action_spaces[1 - s],
-                          deterministic=deterministic, seed=seed + 1)
+        a = make_opponent(
+            player_a,
+            env.observation_spaces[s],
+            env.action_spaces[s],
+            deterministic=deterministic,
+            seed=seed,
+        )
+        b = make_opponent(
+            player_b,
+            env.observation_spaces[1 - s],
+            env.action_spaces[1 - s],
+            deterministic=deterministic,
+            seed=seed + 1,
+        )
         players[s] = (a, b)
     result = MatchResult()
     games: Iterable[int] = range(n_games)
@@ -161,10 +181,15 @@ class CrossPlayResult:
         return fit_elo(self.names, self.wins, self.draws, self.games)
 
 
-def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: int = 20,
-               seed: int = 0, deterministic: bool = True,
-               game_kwargs: Mapping[str, Any] | None = None,
-               progress: bool = True) -> CrossPlayResult:
+def cross_play(
+    game: str | TwoPlayerGame,
+    players: Mapping[str, Any],
+    n_games: int = 20,
+    seed: int = 0,
+    deterministic: bool = True,
+    game_kwargs: Mapping[str, Any] | None = None,
+    progress: bool = True,
+) -> CrossPlayResult:
     """Every pair of players plays ``n_games`` (seats alternate in symmetric games; in
     asymmetric games each row plays seat 0 against every column on seat 1).
 
@@ -183,15 +208,20 @@ def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: i
     env = _make_game(game, game_kwargs)
     symmetric = env.symmetric
     wins, draws, games = (np.zeros((k, k)) for _ in range(3))
-    pairs = [(i, j) for i in range(k) for j in range(k)
-             if (i < j if symmetric else i != j)]
+    pairs = [(i, j) for i in range(k) for j in range(k) if (i < j if symmetric else i != j)]
     iterator: Iterable[tuple[int, int]] = pairs
     if progress:
         iterator = _progress_bar(pairs, desc="cross-play", total=len(pairs))
     for i, j in iterator:
-        result = play_match(env, players[names[i]], players[names[j]], n_games=n_games,
-                            seat_a="alternate" if symmetric else 0, seed=seed,
-                            deterministic=deterministic)
+        result = play_match(
+            env,
+            players[names[i]],
+            players[names[j]],
+            n_games=n_games,
+            seat_a="alternate" if symmetric else 0,
+            seed=seed,
+            deterministic=deterministic,
+        )
         wins[i, j] += result.wins
         draws[i, j] += result.draws
         games[i, j] += result.n
@@ -202,9 +232,15 @@ def cross_play(game: str | TwoPlayerGame, players: Mapping[str, Any], n_games: i
     return CrossPlayResult(names, wins, draws, games)
 
 
-def fit_elo(names: list[str], wins: np.ndarray, draws: np.ndarray, games: np.ndarray,
-            iterations: int = 2000, learning_rate: float = 10.0,
-            prior_games: float = 1.0) -> dict[str, float]:
+def fit_elo(
+    names: list[str],
+    wins: np.ndarray,
+    draws: np.ndarray,
+    games: np.ndarray,
+    iterations: int = 2000,
+    learning_rate: float = 10.0,
+    prior_games: float = 1.0,
+) -> dict[str, float]:
     """Elo ratings maximising the Bradley-Terry likelihood of the matrix (draws count half).
 
     Cell ``(i, j)`` holds ``games[i, j]`` games of row ``i`` against column ``j``, scored from
@@ -244,8 +280,10 @@ def _import_pyplot() -> Any:
     try:
         import matplotlib
     except ImportError as exc:
-        raise ImportError("plotting needs matplotlib, which sb3-selfplay lists as an extra: "
-                          "pip install 'sb3-selfplay[plot]'") from exc
+        raise ImportError(
+            "plotting needs matplotlib, which sb3-selfplay lists as an extra: "
+            "pip install 'sb3-selfplay[plot]'"
+        ) from exc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -265,8 +303,9 @@ def cross_play_figure(result: CrossPlayResult, title: str = "cross-play") -> Any
     names = result.names
     k = len(names)
     rates = result.win_rates
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.8 + 0.8 * k), max(3.6, 1.4 + 0.7 * k)),
-                           layout="constrained")
+    fig, ax = plt.subplots(
+        figsize=(max(4.5, 1.8 + 0.8 * k), max(3.6, 1.4 + 0.7 * k)), layout="constrained"
+    )
     image = ax.imshow(rates, vmin=0, vmax=1, cmap="viridis")
     ax.set_xticks(range(k), names, rotation=45, ha="right")
     ax.set_yticks(range(k), names)

@@ -260,8 +260,9 @@ class FrozenPolicy:
                 noise *= lean.actor.std
                 action += noise
             if not np.isfinite(action).all():
-                raise NonFiniteActionError(f"FrozenPolicy {self.name}: non-finite action "
-                                           f"{action.reshape(lean.shape)}")
+                raise NonFiniteActionError(
+                    f"FrozenPolicy {self.name}: non-finite action {action.reshape(lean.shape)}"
+                )
             action = np.maximum(action, lean.low)  # np.clip(action, low, high) as SB3 does
             np.minimum(action, lean.high, out=action)
             return action.reshape(lean.shape)
@@ -303,9 +304,7 @@ class _LeanForward:
     shape: tuple[int, ...]
 
 
-_LEAN: weakref.WeakKeyDictionary[torch.nn.Module, _LeanForward | None] = (
-    weakref.WeakKeyDictionary()
-)
+_LEAN: weakref.WeakKeyDictionary[torch.nn.Module, _LeanForward | None] = weakref.WeakKeyDictionary()
 
 
 def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:

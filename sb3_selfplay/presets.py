@@ -134,12 +134,16 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     spec = ENV_IDS[env_id]
     width = values["width"]
     if algo == "ppo":
-        kwargs = (f'"dict(net_arch=dict(pi=[{width}, {width}], vf=[{width}, {width}]), '
-                  'activation_fn=nn.Tanh)"')
+        kwargs = (
+            f'"dict(net_arch=dict(pi=[{width}, {width}], vf=[{width}, {width}]), '
+            'activation_fn=nn.Tanh)"'
+        )
         policy = "MlpPolicy"
     else:
-        kwargs = ("\"__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
-                  f'.lstm_policy_kwargs({width})"')
+        kwargs = (
+            "\"__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
+            f'.lstm_policy_kwargs({width})"'
+        )
         policy = "MlpLstmPolicy"
     env_kwargs = [f"    delta: {values['delta']}"]
     if spec.role is None:

@@ -94,8 +94,10 @@ def validate_pool(names: Iterable[str] | None) -> list[str] | None:
     if names is None:
         return None
     if isinstance(names, (str, bytes, os.PathLike)):
-        raise TypeError(f"pool must be a list of member names, got the string {names!r} "
-                        f"(did you mean [{names!r}]?)")
+        raise TypeError(
+            f"pool must be a list of member names, got the string {names!r} "
+            f"(did you mean [{names!r}]?)"
+        )
     members = list(names)
     for name in members:
         if not isinstance(name, str):
@@ -169,9 +171,7 @@ class OpponentSampler:
         self.action_space = action_space
         self.names = validate_pool(names)
         if not isinstance(deterministic, (bool, np.bool_)):
-            raise TypeError(
-                f"OpponentSampler: deterministic must be a bool, got {deterministic!r}"
-            )
+            raise TypeError(f"OpponentSampler: deterministic must be a bool, got {deterministic!r}")
         self.deterministic = bool(deterministic)
         if cache is None:
             cache = OpponentCache(cache_size, observation_space, action_space)
@@ -273,9 +273,7 @@ class OpponentSampler:
             if not root.is_dir():
                 return []
             with os.scandir(root) as entries:
-                return sorted(
-                    e.name for e in entries if not e.name.startswith(".") and e.is_dir()
-                )
+                return sorted(e.name for e in entries if not e.name.startswith(".") and e.is_dir())
 
         return [name for name in self._listing(self.store.root, list_now) if self._valid(name)]
 
@@ -325,8 +323,10 @@ class OpponentSampler:
                 # the store turns every problem of a file into a SnapshotError; the others are
                 # caught too because one bad file must never end a long run
                 self._bad.add(str(path))
-                message = str(exc) if isinstance(exc, SnapshotError) else (
-                    f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+                message = (
+                    str(exc)
+                    if isinstance(exc, SnapshotError)
+                    else (f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}")
                 )
                 warnings.warn(
                     f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=2
@@ -357,8 +357,10 @@ class OpponentSampler:
                 info: SnapshotInfo = read_info(path)
             except _BAD_FILE_ERRORS as exc:  # one bad file must never end a long run
                 self._bad.add(key)
-                message = str(exc) if isinstance(exc, SnapshotError) else (
-                    f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+                message = (
+                    str(exc)
+                    if isinstance(exc, SnapshotError)
+                    else (f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}")
                 )
                 warnings.warn(
                     f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=3

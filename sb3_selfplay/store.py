@@ -443,9 +443,7 @@ def _read_bounds(
                 for role, (low, high) in keys.items()
             }
     except Exception as exc:  # safetensors raises its own error types on corrupt data
-        raise SnapshotError(
-            f"snapshot {path}: corrupt space bounds ({_one_line(exc)})"
-        ) from exc
+        raise SnapshotError(f"snapshot {path}: corrupt space bounds ({_one_line(exc)})") from exc
 
 
 def _bounded_count(value: Any, what: str, low: int = 0, high: int = _MAX_INT) -> int:
@@ -503,9 +501,7 @@ def _info_from_record(
             created=_finite_number(data["created"], "created"),
             policy_class=class_name,
             policy_kwargs=policy_kwargs,
-            observation_space=space_from_json(
-                data["observation_space"], bounds.get("observation")
-            ),
+            observation_space=space_from_json(data["observation_space"], bounds.get("observation")),
             action_space=space_from_json(data["action_space"], bounds.get("action")),
             has_obs_stats=obs_rms is not None,
             format_version=format_version,
@@ -560,8 +556,9 @@ def _declared_parameter_bound(info: SnapshotInfo) -> int:
         total += 2 * (features + 1) * width
         features = width
     if info.recurrent:
-        hidden = _bounded_count(kwargs.get("lstm_hidden_size", 256), "lstm_hidden_size", 1,
-                                _MAX_WIDTH)
+        hidden = _bounded_count(
+            kwargs.get("lstm_hidden_size", 256), "lstm_hidden_size", 1, _MAX_WIDTH
+        )
         layers = _bounded_count(kwargs.get("n_lstm_layers", 1), "n_lstm_layers", 1, 64)
         lstm = 4 * hidden * (features + hidden + 2) + (layers - 1) * 4 * hidden * (2 * hidden + 2)
         total += 2 * lstm + (features + 1) * hidden
@@ -766,6 +763,7 @@ def load_snapshot(
         parameter.requires_grad_(False)
     return Snapshot(policy=policy, info=info, obs_stats=obs_stats)
 
+
 # --------------------------------------------------------------------------------------------
 # The store
 
@@ -963,8 +961,10 @@ class SnapshotStore:
             _POLICY_PREFIX + key: value.detach().to("cpu").clone().contiguous()
             for key, value in policy.state_dict().items()
         }
-        for which, space in (("observation", policy.observation_space),
-                             ("action", policy.action_space)):
+        for which, space in (
+            ("observation", policy.observation_space),
+            ("action", policy.action_space),
+        ):
             if isinstance(space, spaces.Box):
                 low, high = box_bounds(space)
                 tensors[f"{_SPACE_PREFIX}{which}.low"] = torch.from_numpy(low)

@@ -103,7 +103,7 @@ class MemberSpec:
 
 
 def _short_id(env_id: str) -> str:
-    short = env_id[len(_NAMESPACE):] if env_id.startswith(_NAMESPACE) else env_id
+    short = env_id[len(_NAMESPACE) :] if env_id.startswith(_NAMESPACE) else env_id
     if short not in ENV_IDS:
         valid = ", ".join(_NAMESPACE + name for name in ENV_IDS)
         raise TrainerError(f"unknown env id {env_id!r}; valid ids: {valid}")
@@ -129,8 +129,9 @@ def member_specs(env_id: str, pool: int) -> list[MemberSpec]:
     specs = []
     for short, role in roles:
         (other,) = [r for r in by_role if r != role]
-        specs += [MemberSpec(name, _NAMESPACE + short, role, by_role[other])
-                  for name in by_role[role]]
+        specs += [
+            MemberSpec(name, _NAMESPACE + short, role, by_role[other]) for name in by_role[role]
+        ]
     return specs
 
 
@@ -141,8 +142,9 @@ class JSONLinesOutput(KVWriter):
         path.parent.mkdir(parents=True, exist_ok=True)
         self.file = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed by close())
 
-    def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]],
-              step: int = 0) -> None:
+    def write(
+        self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0
+    ) -> None:
         row = {"step": int(step)}
         for key, value in key_values.items():
             if isinstance(value, (int, float, np.integer, np.floating)):
@@ -179,9 +181,18 @@ class Member:
     :param verbose: 1 prints every snapshot it saves
     """
 
-    def __init__(self, spec: MemberSpec, run_dir: Path, algo: str, hyperparams: dict[str, Any],
-                 seed: int, game_kwargs: dict[str, Any], device: str = "cpu",
-                 tensorboard_log: str | None = None, verbose: int = 0) -> None:
+    def __init__(
+        self,
+        spec: MemberSpec,
+        run_dir: Path,
+        algo: str,
+        hyperparams: dict[str, Any],
+        seed: int,
+        game_kwargs: dict[str, Any],
+        device: str = "cpu",
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+    ) -> None:
         from sb3_contrib import RecurrentPPO
         from stable_baselines3 import PPO
 
@@ -193,29 +204,48 @@ class Member:
         store_dir = run_dir / STORE
         store_dir.mkdir(parents=True, exist_ok=True)
         # opponents come from the store from the first episode on (never the view's default)
-        env_kwargs: dict[str, Any] = {"delta": hyperparams["delta"], "opponent": str(store_dir),
-                                      "pool": list(spec.opponents), **game_kwargs}
+        env_kwargs: dict[str, Any] = {
+            "delta": hyperparams["delta"],
+            "opponent": str(store_dir),
+            "pool": list(spec.opponents),
+            **game_kwargs,
+        }
         if spec.role is None:
             env_kwargs["seat"] = "random"  # every snapshot must be able to play either seat
         vec_cls = SubprocVecEnv if hyperparams["vec_env"] == "subproc" else DummyVecEnv
         # a raising env writes its cause here, so a dead SubprocVecEnv worker is named
         self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
-        venv = make_vec_env("sb3_selfplay:" + spec.env_id, n_envs=int(hyperparams["n_envs"]),
-                            seed=seed, vec_env_cls=vec_cls, env_kwargs=env_kwargs,
-                            wrapper_class=FailureRecorder,
-                            wrapper_kwargs={"directory": self.failure_dir})
-        self.venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
-                                 gamma=hyperparams["gamma"])
+        venv = make_vec_env(
+            "sb3_selfplay:" + spec.env_id,
+            n_envs=int(hyperparams["n_envs"]),
+            seed=seed,
+            vec_env_cls=vec_cls,
+            env_kwargs=env_kwargs,
+            wrapper_class=FailureRecorder,
+            wrapper_kwargs={"directory": self.failure_dir},
+        )
+        self.venv = VecNormalize(
+            venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=hyperparams["gamma"]
+        )
         cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
         self.model = cls(
-            policy, self.venv, n_steps=int(hyperparams["n_steps"]),
-            batch_size=int(hyperparams["batch_size"]), n_epochs=int(hyperparams["n_epochs"]),
-            learning_rate=float(hyperparams["learning_rate"]), gamma=hyperparams["gamma"],
-            gae_lambda=hyperparams["gae_lambda"], clip_range=hyperparams["clip_range"],
-            ent_coef=hyperparams["ent_coef"], vf_coef=hyperparams["vf_coef"],
+            policy,
+            self.venv,
+            n_steps=int(hyperparams["n_steps"]),
+            batch_size=int(hyperparams["batch_size"]),
+            n_epochs=int(hyperparams["n_epochs"]),
+            learning_rate=float(hyperparams["learning_rate"]),
+            gamma=hyperparams["gamma"],
+            gae_lambda=hyperparams["gae_lambda"],
+            clip_range=hyperparams["clip_range"],
+            ent_coef=hyperparams["ent_coef"],
+            vf_coef=hyperparams["vf_coef"],
             max_grad_norm=hyperparams["max_grad_norm"],
-            policy_kwargs=policy_kwargs(algo, int(hyperparams["width"])), seed=seed,
-            device=device, verbose=0)
+            policy_kwargs=policy_kwargs(algo, int(hyperparams["width"])),
+            seed=seed,
+            device=device,
+            verbose=0,
+        )
         outputs: list[KVWriter] = [JSONLinesOutput(run_dir / LOGS / self.name / "progress.jsonl")]
         if tensorboard_log:
             from stable_baselines3.common.logger import TensorBoardOutputFormat
@@ -223,11 +253,16 @@ class Member:
             outputs.append(TensorBoardOutputFormat(str(Path(tensorboard_log) / self.name)))
         self.model.set_logger(Logger(str(run_dir / LOGS / self.name), outputs))
         self.callback = SelfPlayCallback(
-            str(run_dir / STORE), snapshot_every=int(hyperparams["snapshot_every"]),
+            str(run_dir / STORE),
+            snapshot_every=int(hyperparams["snapshot_every"]),
             anneal_timesteps=int(hyperparams["anneal_timesteps"]),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
-            delta=hyperparams["delta"], name=self.name, pool=list(spec.opponents),
-            set_opponents=False, verbose=verbose)
+            delta=hyperparams["delta"],
+            name=self.name,
+            pool=list(spec.opponents),
+            set_opponents=False,
+            verbose=verbose,
+        )
         self.store = SnapshotStore(run_dir / STORE)
         self.rollouts_since_checkpoint = 0
 
@@ -261,11 +296,16 @@ class Member:
     def train_rollouts(self, rollouts: int = 1) -> None:
         """Collect and learn from ``rollouts`` more rollouts."""
         try:
-            self.model.learn(rollouts * self.rollout_size, callback=self.callback,
-                             reset_num_timesteps=False, progress_bar=False)
+            self.model.learn(
+                rollouts * self.rollout_size,
+                callback=self.callback,
+                reset_num_timesteps=False,
+                progress_bar=False,
+            )
         except WORKER_ERRORS as exc:  # a SubprocVecEnv worker died: name its cause, no hang
-            raise TrainerError(f"member {self.name}: "
-                               f"{worker_failure_message(self.failure_dir, exc)}") from None
+            raise TrainerError(
+                f"member {self.name}: {worker_failure_message(self.failure_dir, exc)}"
+            ) from None
         self.rollouts_since_checkpoint += rollouts
 
     # ---- checkpoints
@@ -284,10 +324,16 @@ class Member:
         obs_rms, ret_rms = self.venv.obs_rms, self.venv.ret_rms
         np_state = np.random.get_state()
         arrays = {
-            "obs_mean": obs_rms.mean, "obs_var": obs_rms.var, "obs_count": [obs_rms.count],
-            "ret_mean": [ret_rms.mean], "ret_var": [ret_rms.var], "ret_count": [ret_rms.count],
-            "returns": self.venv.returns, "torch_rng": torch.get_rng_state().numpy(),
-            "numpy_rng_keys": np_state[1], "numpy_rng_pos": [np_state[2]],
+            "obs_mean": obs_rms.mean,
+            "obs_var": obs_rms.var,
+            "obs_count": [obs_rms.count],
+            "ret_mean": [ret_rms.mean],
+            "ret_var": [ret_rms.var],
+            "ret_count": [ret_rms.count],
+            "returns": self.venv.returns,
+            "torch_rng": torch.get_rng_state().numpy(),
+            "numpy_rng_keys": np_state[1],
+            "numpy_rng_pos": [np_state[2]],
         }
 
         def write_npz(tmp: Path) -> None:
@@ -296,18 +342,25 @@ class Member:
 
         _atomic_write(stats, write_npz)
         state = {
-            "member": self.name, "role": self.role, "env_id": self.spec.env_id,
-            "num_timesteps": self.num_timesteps, "n_updates": int(self.model._n_updates),
+            "member": self.name,
+            "role": self.role,
+            "env_id": self.spec.env_id,
+            "num_timesteps": self.num_timesteps,
+            "n_updates": int(self.model._n_updates),
             "rollouts": int(self.callback.snapshots.rollouts),
             "observation_shape": list(self.venv.observation_space.shape or ()),
             "action_shape": list(self.venv.action_space.shape or ()),
-            "params": params.name, "vecnorm": stats.name, "saved": time.time(),
+            "params": params.name,
+            "vecnorm": stats.name,
+            "saved": time.time(),
         }
-        _atomic_write(folder / "state.json",
-                      lambda tmp: tmp.write_text(json.dumps(state, indent=1)))
+        _atomic_write(
+            folder / "state.json", lambda tmp: tmp.write_text(json.dumps(state, indent=1))
+        )
         for old in folder.iterdir():  # what the new state.json no longer names
-            if old.name not in (params.name, stats.name, "state.json") and not \
-                    old.name.startswith("."):
+            if old.name not in (params.name, stats.name, "state.json") and not old.name.startswith(
+                "."
+            ):
                 old.unlink(missing_ok=True)
         self.rollouts_since_checkpoint = 0
         return folder / "state.json"
@@ -323,12 +376,15 @@ class Member:
             shapes = (tuple(state["observation_shape"]), tuple(state["action_shape"]))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise TrainerError(f"checkpoint {folder / 'state.json'} is unreadable: {exc}") from exc
-        found = (tuple(self.venv.observation_space.shape or ()),
-                 tuple(self.venv.action_space.shape or ()))
+        found = (
+            tuple(self.venv.observation_space.shape or ()),
+            tuple(self.venv.action_space.shape or ()),
+        )
         if shapes != found:
             raise TrainerError(
                 f"checkpoint {folder} was made for observation/action shapes {shapes}, but "
-                f"{self.spec.env_id} has {found}; it belongs to another game or body")
+                f"{self.spec.env_id} has {found}; it belongs to another game or body"
+            )
         try:
             params = torch.load(folder / state["params"], map_location="cpu", weights_only=True)
             self.model.set_parameters(params, exact_match=True, device=self.model.device)
@@ -340,8 +396,15 @@ class Member:
                 self.venv.ret_rms.var = float(data["ret_var"][0])
                 self.venv.ret_rms.count = float(data["ret_count"][0])
                 torch.set_rng_state(torch.from_numpy(data["torch_rng"].copy()))
-                np.random.set_state(("MT19937", data["numpy_rng_keys"].copy(),
-                                     int(data["numpy_rng_pos"][0]), 0, 0.0))
+                np.random.set_state(
+                    (
+                        "MT19937",
+                        data["numpy_rng_keys"].copy(),
+                        int(data["numpy_rng_pos"][0]),
+                        0,
+                        0.0,
+                    )
+                )
         except (OSError, ValueError, KeyError, RuntimeError) as exc:
             raise TrainerError(f"checkpoint {folder} is corrupt: {exc}") from exc
         self.model.num_timesteps = int(state["num_timesteps"])
@@ -355,8 +418,9 @@ class Member:
 
 
 # ------------------------------------------------------------------------------ trainer
-def _resolve_hyperparams(env_id: str, algo: str, overrides: dict[str, Any] | None
-                         ) -> dict[str, Any]:
+def _resolve_hyperparams(
+    env_id: str, algo: str, overrides: dict[str, Any] | None
+) -> dict[str, Any]:
     values = preset(env_id, algo)
     for key, value in (overrides or {}).items():
         if key not in PRESET_KEYS:
@@ -369,8 +433,10 @@ def _resolve_hyperparams(env_id: str, algo: str, overrides: dict[str, Any] | Non
     if (overrides or {}).get("batch_size") is None:  # the preset's batch fits any rollout
         values["batch_size"] = min(int(values["batch_size"]), rollout)
     if int(values["batch_size"]) > rollout:
-        raise TrainerError(f"batch_size {values['batch_size']} exceeds the rollout size "
-                           f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})")
+        raise TrainerError(
+            f"batch_size {values['batch_size']} exceeds the rollout size "
+            f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})"
+        )
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     return values
@@ -399,13 +465,24 @@ class SelfPlayTrainer:
         decides everything); members with a checkpoint continue from it
     """
 
-    def __init__(self, env_id: str, run_dir: str | os.PathLike[str], pool: int = 1,
-                 algo: str = "ppo", hyperparams: dict[str, Any] | None = None, seed: int = 0,
-                 resume: bool = False, max_steps: int | None = None,
-                 checkpoint_every: int = 10, progress_bar: bool = False,
-                 members: Sequence[str] | None = None, device: str = "cpu",
-                 tensorboard_log: str | None = None, verbose: int = 0,
-                 attach: bool = False) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        run_dir: str | os.PathLike[str],
+        pool: int = 1,
+        algo: str = "ppo",
+        hyperparams: dict[str, Any] | None = None,
+        seed: int = 0,
+        resume: bool = False,
+        max_steps: int | None = None,
+        checkpoint_every: int = 10,
+        progress_bar: bool = False,
+        members: Sequence[str] | None = None,
+        device: str = "cpu",
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        attach: bool = False,
+    ) -> None:
         if algo not in ALGOS:
             raise TrainerError(f"unknown algo {algo!r}; expected one of {list(ALGOS)}")
         self.env_id = _NAMESPACE + _short_id(env_id)
@@ -418,9 +495,13 @@ class SelfPlayTrainer:
         self.checkpoint_every = int(checkpoint_every)
         self.progress_bar = bool(progress_bar)
         self.verbose = int(verbose)
-        config = (self._read_run_config() if attach else
-                  prepare_run(self.env_id, self.run_dir, pool, algo, hyperparams, seed,
-                              max_steps, resume))
+        config = (
+            self._read_run_config()
+            if attach
+            else prepare_run(
+                self.env_id, self.run_dir, pool, algo, hyperparams, seed, max_steps, resume
+            )
+        )
         self.config = config
         self.algo = config["algo"]
         self.hyperparams = config["hyperparams"]
@@ -428,17 +509,26 @@ class SelfPlayTrainer:
         wanted = [spec.name for spec in self.specs] if members is None else list(members)
         unknown = sorted(set(wanted) - {spec.name for spec in self.specs})
         if unknown:
-            raise TrainerError(f"unknown members {unknown}; this run has "
-                               f"{[spec.name for spec in self.specs]}")
+            raise TrainerError(
+                f"unknown members {unknown}; this run has {[spec.name for spec in self.specs]}"
+            )
         game_kwargs = {} if config["max_steps"] is None else {"max_steps": config["max_steps"]}
         self.members: list[Member] = []
         try:
             for index, spec in enumerate(self.specs):
                 if spec.name not in wanted:
                     continue
-                member = Member(spec, self.run_dir, self.algo, self.hyperparams,
-                                config["seed"] + index, game_kwargs, device, tensorboard_log,
-                                verbose=self.verbose)
+                member = Member(
+                    spec,
+                    self.run_dir,
+                    self.algo,
+                    self.hyperparams,
+                    config["seed"] + index,
+                    game_kwargs,
+                    device,
+                    tensorboard_log,
+                    verbose=self.verbose,
+                )
                 self.members.append(member)
                 if (resume or attach) and member.has_checkpoint():
                     member.load_checkpoint()
@@ -461,8 +551,9 @@ class SelfPlayTrainer:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise TrainerError(f"{path} is not a run description: {exc}") from exc
         if found_game != self.game:
-            raise TrainerError(f"run directory {self.run_dir} was made for {found_game}, "
-                               f"not {self.env_id}")
+            raise TrainerError(
+                f"run directory {self.run_dir} was made for {found_game}, not {self.env_id}"
+            )
         return config
 
     @property
@@ -471,8 +562,9 @@ class SelfPlayTrainer:
         return SnapshotStore(self.run_dir / STORE)
 
     # ---- training
-    def learn(self, timesteps: int, on_progress: Callable[[int, int], None] | None = None
-              ) -> SelfPlayTrainer:
+    def learn(
+        self, timesteps: int, on_progress: Callable[[int, int], None] | None = None
+    ) -> SelfPlayTrainer:
         """Train every member round-robin until each has ``timesteps`` timesteps.
 
         Checkpoints every ``checkpoint_every`` rollouts of a member, at the end, and on
@@ -541,12 +633,18 @@ class SelfPlayTrainer:
         :return: member name -> snapshot file
         """
         finals = SnapshotStore(self.run_dir / FINAL)
-        return {m.name: finals.save_model(m.model, name=m.name, **m.tags()).path
-                for m in self.members}
+        return {
+            m.name: finals.save_model(m.model, name=m.name, **m.tags()).path for m in self.members
+        }
 
-    def summary(self, players: dict[str, Path] | None = None, n_games: int = 20,
-                panel: Sequence[str] = ("zero", "random"), seed: int = 0,
-                max_steps: int | None = None) -> list[dict[str, Any]]:
+    def summary(
+        self,
+        players: dict[str, Path] | None = None,
+        n_games: int = 20,
+        panel: Sequence[str] = ("zero", "random"),
+        seed: int = 0,
+        max_steps: int | None = None,
+    ) -> list[dict[str, Any]]:
         """Per member: timesteps, snapshot versions and win/draw/loss against a fixed panel.
 
         :param players: member name -> snapshot file to evaluate (default: latest snapshots)
@@ -557,10 +655,16 @@ class SelfPlayTrainer:
         :return: one row per member
         """
         steps = self.config["max_steps"] if max_steps is None else max_steps
-        players = {m.name: (players or {}).get(m.name) or m.latest_snapshot
-                   for m in self.members}
-        return evaluate_members(self.run_dir, self.game, players, n_games=n_games, panel=panel,
-                                seed=seed, max_steps=steps)
+        players = {m.name: (players or {}).get(m.name) or m.latest_snapshot for m in self.members}
+        return evaluate_members(
+            self.run_dir,
+            self.game,
+            players,
+            n_games=n_games,
+            panel=panel,
+            seed=seed,
+            max_steps=steps,
+        )
 
     def close(self) -> None:
         """Close every member's envs and logs."""
@@ -578,9 +682,16 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def prepare_run(env_id: str, run_dir: str | os.PathLike[str], pool: int, algo: str,
-                hyperparams: dict[str, Any] | None, seed: int, max_steps: int | None,
-                resume: bool) -> dict[str, Any]:
+def prepare_run(
+    env_id: str,
+    run_dir: str | os.PathLike[str],
+    pool: int,
+    algo: str,
+    hyperparams: dict[str, Any] | None,
+    seed: int,
+    max_steps: int | None,
+    resume: bool,
+) -> dict[str, Any]:
     """Write ``run.json`` for a new run, or read and check it to resume one.
 
     :return: the run description
@@ -600,19 +711,28 @@ def prepare_run(env_id: str, run_dir: str | os.PathLike[str], pool: int, algo: s
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise TrainerError(f"{path} is not a run description: {exc}") from exc
         if found_game != game:
-            raise TrainerError(f"run directory {run_dir} was made for {found_env} "
-                               f"({found_game}), not {env_id}; choose another --run-dir")
+            raise TrainerError(
+                f"run directory {run_dir} was made for {found_env} "
+                f"({found_game}), not {env_id}; choose another --run-dir"
+            )
         if not resume:
-            raise TrainerError(f"run directory {run_dir} already holds a run of "
-                               f"{found_env}; pass --resume to continue it, or choose a new "
-                               "--run-dir")
+            raise TrainerError(
+                f"run directory {run_dir} already holds a run of "
+                f"{found_env}; pass --resume to continue it, or choose a new "
+                "--run-dir"
+            )
         return found
     if resume:
         raise TrainerError(f"--resume: no checkpoint in {run_dir} (no {RUN_FILE})")
     member_specs(env_id, pool)  # validates pool
     config = {
-        "format": RUN_FORMAT, "env_id": env_id, "game": game, "algo": algo,
-        "pool": int(pool), "seed": int(seed), "max_steps": max_steps,
+        "format": RUN_FORMAT,
+        "env_id": env_id,
+        "game": game,
+        "algo": algo,
+        "pool": int(pool),
+        "seed": int(seed),
+        "max_steps": max_steps,
         "hyperparams": _resolve_hyperparams(env_id, algo, hyperparams),
         "created": time.time(),
     }
@@ -621,10 +741,15 @@ def prepare_run(env_id: str, run_dir: str | os.PathLike[str], pool: int, algo: s
     return config
 
 
-def evaluate_members(run_dir: str | os.PathLike[str], game: str,
-                     players: dict[str, Path | None], n_games: int = 20,
-                     panel: Sequence[str] = ("zero", "random"), seed: int = 0,
-                     max_steps: int | None = None) -> list[dict[str, Any]]:
+def evaluate_members(
+    run_dir: str | os.PathLike[str],
+    game: str,
+    players: dict[str, Path | None],
+    n_games: int = 20,
+    panel: Sequence[str] = ("zero", "random"),
+    seed: int = 0,
+    max_steps: int | None = None,
+) -> list[dict[str, Any]]:
     """Per member: timesteps, snapshot versions and win/draw/loss against a fixed panel.
 
     :param run_dir: the run directory (for the versions and checkpointed timesteps)
@@ -651,27 +776,45 @@ def evaluate_members(run_dir: str | os.PathLike[str], game: str,
         if path is None:
             raise TrainerError(f"member {name} has no snapshot to evaluate")
         seat: int | str = "alternate" if role is None else roles.index(role)
-        row: dict[str, Any] = {"member": name, "timesteps": state.get("num_timesteps"),
-                               "versions": len(store.versions(name))}
+        row: dict[str, Any] = {
+            "member": name,
+            "timesteps": state.get("num_timesteps"),
+            "versions": len(store.versions(name)),
+        }
         for opponent in panel:
-            row[opponent] = play_match(game, str(path), opponent, n_games=n_games, seat_a=seat,
-                                       seed=seed, game_kwargs=game_kwargs)
+            row[opponent] = play_match(
+                game,
+                str(path),
+                opponent,
+                n_games=n_games,
+                seat_a=seat,
+                seed=seed,
+                game_kwargs=game_kwargs,
+            )
         rows.append(row)
     return rows
 
 
 # ------------------------------------------------------------------------------ workers
-def _worker_main(index: int, names: list[str], options: dict[str, Any], timesteps: int,
-                 queue: Any) -> None:
+def _worker_main(
+    index: int, names: list[str], options: dict[str, Any], timesteps: int, queue: Any
+) -> None:
     """One worker process: train ``names`` of the run prepared in ``options["run_dir"]``."""
     torch.set_num_threads(1)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        with SelfPlayTrainer(options["env_id"], options["run_dir"], attach=True, members=names,
-                             checkpoint_every=options["checkpoint_every"],
-                             device=options["device"], verbose=options["verbose"]) as trainer:
-            trainer.learn(timesteps, on_progress=lambda done, _: queue.put(("progress", index,
-                                                                              done)))
+        with SelfPlayTrainer(
+            options["env_id"],
+            options["run_dir"],
+            attach=True,
+            members=names,
+            checkpoint_every=options["checkpoint_every"],
+            device=options["device"],
+            verbose=options["verbose"],
+        ) as trainer:
+            trainer.learn(
+                timesteps, on_progress=lambda done, _: queue.put(("progress", index, done))
+            )
             trainer.save_finals()
         queue.put(("done", index, ""))
     except KeyboardInterrupt:
@@ -682,8 +825,9 @@ def _worker_main(index: int, names: list[str], options: dict[str, Any], timestep
         raise SystemExit(1) from None
 
 
-def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: int,
-                     progress_bar: bool = True) -> dict[str, Path]:
+def train_in_workers(
+    trainer_kwargs: dict[str, Any], timesteps: int, workers: int, progress_bar: bool = True
+) -> dict[str, Path]:
     """Train a run's members in ``workers`` processes sharing one run directory.
 
     The run is prepared here (``run.json``, or checked on resume); member ``i`` trains in
@@ -706,24 +850,41 @@ def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: in
     env_id = _NAMESPACE + _short_id(kwargs["env_id"])
     run_dir = Path(kwargs["run_dir"])
     resume = bool(kwargs.get("resume", False))
-    config = prepare_run(env_id, run_dir, kwargs.get("pool", 1), kwargs.get("algo", "ppo"),
-                         kwargs.get("hyperparams"), kwargs.get("seed", 0),
-                         kwargs.get("max_steps"), resume)
+    config = prepare_run(
+        env_id,
+        run_dir,
+        kwargs.get("pool", 1),
+        kwargs.get("algo", "ppo"),
+        kwargs.get("hyperparams"),
+        kwargs.get("seed", 0),
+        kwargs.get("max_steps"),
+        resume,
+    )
     specs = member_specs(env_id, config["pool"])
-    if resume and not any((run_dir / CHECKPOINTS / s.name / "state.json").is_file()
-                          for s in specs):
+    if resume and not any((run_dir / CHECKPOINTS / s.name / "state.json").is_file() for s in specs):
         raise TrainerError(f"--resume: no checkpoint in {run_dir / CHECKPOINTS}")
     if not 1 <= int(workers) <= len(specs):
-        raise TrainerError(f"workers must be between 1 and the {len(specs)} members of this "
-                           f"run, got {workers}")
+        raise TrainerError(
+            f"workers must be between 1 and the {len(specs)} members of this run, got {workers}"
+        )
     groups = [[s.name for s in specs[i::workers]] for i in range(workers)]
-    options = {"env_id": env_id, "run_dir": str(run_dir), "device": kwargs.get("device", "cpu"),
-               "checkpoint_every": int(kwargs.get("checkpoint_every", 10)),
-               "verbose": int(kwargs.get("verbose", 0))}
+    options = {
+        "env_id": env_id,
+        "run_dir": str(run_dir),
+        "device": kwargs.get("device", "cpu"),
+        "checkpoint_every": int(kwargs.get("checkpoint_every", 10)),
+        "verbose": int(kwargs.get("verbose", 0)),
+    }
     ctx = mp.get_context("spawn")
     messages = ctx.Queue()
-    processes = [ctx.Process(target=_worker_main, args=(i, group, options, timesteps, messages),
-                             name=f"sb3-selfplay-worker-{i}") for i, group in enumerate(groups)]
+    processes = [
+        ctx.Process(
+            target=_worker_main,
+            args=(i, group, options, timesteps, messages),
+            name=f"sb3-selfplay-worker-{i}",
+        )
+        for i, group in enumerate(groups)
+    ]
     for process in processes:
         process.start()
     done = [0] * workers
@@ -737,8 +898,10 @@ def train_in_workers(trainer_kwargs: dict[str, Any], timesteps: int, workers: in
             except queue_module.Empty:
                 for i, process in enumerate(processes):  # a worker killed without a word
                     if i not in finished and process.exitcode not in (None, 0):
-                        failure = (f"worker {i} (members {', '.join(groups[i])}) died with "
-                                   f"exit code {process.exitcode}")
+                        failure = (
+                            f"worker {i} (members {', '.join(groups[i])}) died with "
+                            f"exit code {process.exitcode}"
+                        )
                 continue
             if kind == "progress":
                 done[index] = payload

@@ -105,9 +105,16 @@ class TrialParams:
         del values["pool"]
         return values
 
-    def train_command(self, env_id: str, run_dir: str | Path, timesteps: int,
-                      algo: str = "ppo", seed: int = 0, max_steps: int | None = None,
-                      n_envs: int | None = None) -> str:
+    def train_command(
+        self,
+        env_id: str,
+        run_dir: str | Path,
+        timesteps: int,
+        algo: str = "ppo",
+        seed: int = 0,
+        max_steps: int | None = None,
+        n_envs: int | None = None,
+    ) -> str:
         """The ``sb3-selfplay train`` command line that trains with these settings.
 
         :param env_id: the env id.
@@ -118,13 +125,37 @@ class TrialParams:
         :param max_steps: episode length limit, if the study used one.
         :param n_envs: parallel envs per member, if the study set them.
         """
-        args = ["sb3-selfplay", "train", env_id, "--run-dir", str(run_dir),
-                "--pool", str(self.pool), "--algo", algo, "--timesteps", str(timesteps),
-                "--n-steps", str(self.n_steps), "--batch-size", str(self.batch_size),
-                "--n-epochs", str(self.n_epochs), "--learning-rate", f"{self.learning_rate:.3g}",
-                "--width", str(self.width), "--delta", f"{self.delta:.3g}",
-                "--anneal-timesteps", str(self.anneal_timesteps),
-                "--snapshot-every", str(self.snapshot_every), "--seed", str(seed)]
+        args = [
+            "sb3-selfplay",
+            "train",
+            env_id,
+            "--run-dir",
+            str(run_dir),
+            "--pool",
+            str(self.pool),
+            "--algo",
+            algo,
+            "--timesteps",
+            str(timesteps),
+            "--n-steps",
+            str(self.n_steps),
+            "--batch-size",
+            str(self.batch_size),
+            "--n-epochs",
+            str(self.n_epochs),
+            "--learning-rate",
+            f"{self.learning_rate:.3g}",
+            "--width",
+            str(self.width),
+            "--delta",
+            f"{self.delta:.3g}",
+            "--anneal-timesteps",
+            str(self.anneal_timesteps),
+            "--snapshot-every",
+            str(self.snapshot_every),
+            "--seed",
+            str(seed),
+        ]
         if n_envs is not None:
             args += ["--n-envs", str(n_envs)]
         if max_steps is not None:
@@ -145,8 +176,9 @@ def n_steps_range(budget: int, n_envs: int) -> tuple[int, int]:
     return low, max(min(high, fit), low)
 
 
-def sample_params(trial: optuna.Trial, budget: int, n_envs: int = 1,
-                  max_pool: int = 1) -> TrialParams:
+def sample_params(
+    trial: optuna.Trial, budget: int, n_envs: int = 1, max_pool: int = 1
+) -> TrialParams:
     """Sample one point of the self-play search space.
 
     The rollout length is capped so that a member trains for at least two rollouts within
@@ -174,9 +206,9 @@ def sample_params(trial: optuna.Trial, budget: int, n_envs: int = 1,
         n_epochs=trial.suggest_int("n_epochs", *SPACE["n_epochs"]),
         width=trial.suggest_categorical("width", list(SPACE["width"])),
         delta=trial.suggest_float("delta", *SPACE["delta"]),
-        anneal_timesteps=max(1, int(per_member
-                                    * trial.suggest_float("anneal_fraction",
-                                                          *SPACE["anneal_fraction"]))),
+        anneal_timesteps=max(
+            1, int(per_member * trial.suggest_float("anneal_fraction", *SPACE["anneal_fraction"]))
+        ),
         snapshot_every=trial.suggest_int("snapshot_every", *SPACE["snapshot_every"], log=True),
         pool=pool,
     )
@@ -202,7 +234,7 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
         path.parent.mkdir(parents=True, exist_ok=True)
         return optuna.storages.RDBStorage(f"sqlite:///{path.resolve()}")
     if spec.startswith("journal:") or spec.endswith(".log"):
-        path = Path(spec[len("journal:"):] if spec.startswith("journal:") else spec)
+        path = Path(spec[len("journal:") :] if spec.startswith("journal:") else spec)
         if not str(path):
             raise StorageError("journal storage needs a file path: --storage journal:PATH")
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -212,17 +244,20 @@ def make_storage(spec: str | None, run_dir: str | Path) -> str | optuna.storages
     scheme = spec.split("://", 1)[0] if "://" in spec else ""
     dialect = scheme.split("+", 1)[0]
     if dialect not in ("postgresql", "postgres", "mysql", "sqlite"):
-        raise StorageError(f"unknown storage {spec!r}: expected postgresql://USER@HOST:PORT/DB, "
-                           "mysql://..., sqlite:///FILE.db, journal:PATH or a FILE.log path")
+        raise StorageError(
+            f"unknown storage {spec!r}: expected postgresql://USER@HOST:PORT/DB, "
+            "mysql://..., sqlite:///FILE.db, journal:PATH or a FILE.log path"
+        )
     if dialect == "postgres":
-        spec = "postgresql" + spec[len("postgres"):]
+        spec = "postgresql" + spec[len("postgres") :]
     if spec.startswith("postgresql://"):
         spec = spec.replace("postgresql://", f"postgresql+{_postgres_driver(spec)}://", 1)
     kwargs: dict[str, Any] = {}
     if dialect != "sqlite":
         # a worker that dies keeps no trial RUNNING forever: its trial is marked FAILED
-        kwargs = dict(heartbeat_interval=60, grace_period=180,
-                      engine_kwargs={"pool_pre_ping": True})
+        kwargs = dict(
+            heartbeat_interval=60, grace_period=180, engine_kwargs={"pool_pre_ping": True}
+        )
     try:
         return _open_rdb(spec, kwargs)
     except ImportError as exc:
@@ -257,8 +292,10 @@ def _postgres_driver(spec: str) -> str:
     for module in ("psycopg", "psycopg2"):
         if importlib.util.find_spec(module) is not None:
             return module
-    raise StorageError(f"storage {spec!r} needs a PostgreSQL driver: pip install "
-                       "'psycopg[binary]' (or sb3-selfplay[tune])")
+    raise StorageError(
+        f"storage {spec!r} needs a PostgreSQL driver: pip install "
+        "'psycopg[binary]' (or sb3-selfplay[tune])"
+    )
 
 
 def make_pruner(spec: str) -> optuna.pruners.BasePruner:
@@ -279,8 +316,9 @@ def make_pruner(spec: str) -> optuna.pruners.BasePruner:
         try:
             lower = float(spec.split(":", 1)[1])
         except ValueError:
-            raise ValueError(f"pruner {spec!r}: expected threshold:WIN_RATE, e.g. "
-                             "threshold:0.1") from None
+            raise ValueError(
+                f"pruner {spec!r}: expected threshold:WIN_RATE, e.g. threshold:0.1"
+            ) from None
         if not 0.0 <= lower <= 1.0:
             raise ValueError(f"pruner {spec!r}: the win rate must be in [0, 1]")
         return optuna.pruners.ThresholdPruner(lower=lower)
@@ -319,7 +357,7 @@ class TuneConfig:
 
     @property
     def short_id(self) -> str:
-        return self.env_id[len(NAMESPACE):] if self.env_id.startswith(NAMESPACE) else self.env_id
+        return self.env_id[len(NAMESPACE) :] if self.env_id.startswith(NAMESPACE) else self.env_id
 
     @property
     def game(self) -> str:
@@ -331,9 +369,16 @@ class TuneConfig:
 
     def study_attrs(self) -> dict[str, Any]:
         """The settings two workers of one study must agree on."""
-        return {"env_id": self.env_id, "budget": self.budget, "reports": self.reports,
-                "games": self.games, "algo": self.algo, "max_pool": self.max_pool,
-                "max_steps": self.max_steps, "reference": self.reference}
+        return {
+            "env_id": self.env_id,
+            "budget": self.budget,
+            "reports": self.reports,
+            "games": self.games,
+            "algo": self.algo,
+            "max_pool": self.max_pool,
+            "max_steps": self.max_steps,
+            "reference": self.reference,
+        }
 
 
 def _learner_seat(game: str, role: str | None) -> int | str:
@@ -358,13 +403,16 @@ def _load_panel(config: TuneConfig) -> dict[str, Any]:
             raise FileNotFoundError(f"--reference: file {str(path)!r} does not exist")
         released_game, released_seat = ZOO_FILES.get(path.name, (config.game, None))
         if released_game != config.game:
-            raise ValueError(f"--reference {path.name} was released for {released_game}, "
-                             f"not {config.game}")
+            raise ValueError(
+                f"--reference {path.name} was released for {released_game}, not {config.game}"
+            )
         if other is not None and released_seat is not None and released_seat != other:
             roles = GAMES[config.game][0].roles
-            raise ValueError(f"--reference {path.name} plays the {roles[released_seat]}; the "
-                             f"panel needs a {roles[other]} to play against the "
-                             f"{roles[int(seat)]} of {config.env_id}")
+            raise ValueError(
+                f"--reference {path.name} plays the {roles[released_seat]}; the "
+                f"panel needs a {roles[other]} to play against the "
+                f"{roles[int(seat)]} of {config.env_id}"
+            )
         panel[f"ref:{path.stem}"] = load_reference_agent(path, config.game, other)
     return panel
 
@@ -378,8 +426,12 @@ class SelfPlayObjective:
     :param log: where progress lines go (default: print to stdout).
     """
 
-    def __init__(self, config: TuneConfig, trainer_cls: type | None = None,
-                 log: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self,
+        config: TuneConfig,
+        trainer_cls: type | None = None,
+        log: Callable[[str], None] | None = None,
+    ) -> None:
         self.config = config
         if trainer_cls is None:
             from .trainer import SelfPlayTrainer
@@ -407,9 +459,15 @@ class SelfPlayObjective:
         game_kwargs = {} if self.config.max_steps is None else {"max_steps": self.config.max_steps}
         rates: dict[str, float] = {}
         for name, player in self.panel.items():
-            result = play_match(self.config.game, str(snapshot), player,
-                                n_games=self.config.games, seat_a=self.seat,
-                                seed=self.config.seed, game_kwargs=game_kwargs)
+            result = play_match(
+                self.config.game,
+                str(snapshot),
+                player,
+                n_games=self.config.games,
+                seat_a=self.seat,
+                seed=self.config.seed,
+                game_kwargs=game_kwargs,
+            )
             rates[name] = result.win_rate
         return sum(rates.values()) / len(rates), rates
 
@@ -426,16 +484,33 @@ class SelfPlayObjective:
         trial_dir = config.run_dir / f"trial_{trial.number:04d}"
         trial.set_user_attr("run_dir", str(trial_dir))
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
-        trial.set_user_attr("command", params.train_command(
-            config.env_id, config.run_dir / "best", per_member, config.algo,
-            config.seed + trial.number, config.max_steps, config.n_envs))
+        trial.set_user_attr(
+            "command",
+            params.train_command(
+                config.env_id,
+                config.run_dir / "best",
+                per_member,
+                config.algo,
+                config.seed + trial.number,
+                config.max_steps,
+                config.n_envs,
+            ),
+        )
         hyperparams = params.hyperparams()
         if config.n_envs is not None:
             hyperparams["n_envs"] = config.n_envs
         self.log(f"trial {trial.number}: {_describe(params)}")
-        trainer = self.trainer_cls(config.env_id, trial_dir, pool=params.pool, algo=config.algo,
-                                   hyperparams=hyperparams, seed=config.seed + trial.number,
-                                   progress_bar=False, verbose=0, max_steps=config.max_steps)
+        trainer = self.trainer_cls(
+            config.env_id,
+            trial_dir,
+            pool=params.pool,
+            algo=config.algo,
+            hyperparams=hyperparams,
+            seed=config.seed + trial.number,
+            progress_bar=False,
+            verbose=0,
+            max_steps=config.max_steps,
+        )
         value = float("nan")
         try:
             for i in range(1, config.reports + 1):
@@ -446,8 +521,10 @@ class SelfPlayObjective:
                 scored = self._scored_members(trainer)
                 for member in scored:
                     if member.latest_snapshot is None:
-                        raise RuntimeError(f"trial {trial.number}: member {member.name} has "
-                                           "no snapshot to evaluate")
+                        raise RuntimeError(
+                            f"trial {trial.number}: member {member.name} has "
+                            "no snapshot to evaluate"
+                        )
                     rate, per_player = self.evaluate(member.latest_snapshot)
                     rates.append(rate)
                     for name, r in per_player.items():
@@ -455,8 +532,10 @@ class SelfPlayObjective:
                 value = sum(rates) / len(rates)
                 trial.report(value, step=step)
                 shown = ", ".join(f"{n} {r:.2f}" for n, r in detail.items())
-                self.log(f"trial {trial.number}: {step}/{per_member} steps per member, "
-                         f"win rate {value:.3f} ({shown})")
+                self.log(
+                    f"trial {trial.number}: {step}/{per_member} steps per member, "
+                    f"win rate {value:.3f} ({shown})"
+                )
                 if trial.should_prune():
                     self.log(f"trial {trial.number}: pruned at {step} steps")
                     raise optuna.TrialPruned(f"win rate {value:.3f} at {step} steps")
@@ -466,8 +545,9 @@ class SelfPlayObjective:
 
 
 def _describe(params: TrialParams) -> str:
-    return ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-                     for k, v in asdict(params).items())
+    return ", ".join(
+        f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in asdict(params).items()
+    )
 
 
 # ---------------------------------------------------------------------------- the study
@@ -478,14 +558,22 @@ def _check_study_attrs(study: optuna.Study, config: TuneConfig) -> None:
         if key not in attrs:
             study.set_user_attr(key, value)
         elif attrs[key] != value:
-            raise ValueError(f"study {study.study_name!r} was created with {key}={attrs[key]!r}, "
-                             f"this worker has {key}={value!r}; use the same settings or "
-                             "another --study-name")
+            raise ValueError(
+                f"study {study.study_name!r} was created with {key}={attrs[key]!r}, "
+                f"this worker has {key}={value!r}; use the same settings or "
+                "another --study-name"
+            )
 
 
-def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
-              pruner: optuna.pruners.BasePruner, sampler_seed: int | None = None,
-              trainer_cls: type | None = None) -> optuna.Study:
+def run_study(
+    config: TuneConfig,
+    n_trials: int,
+    storage: Any,
+    study_name: str,
+    pruner: optuna.pruners.BasePruner,
+    sampler_seed: int | None = None,
+    trainer_cls: type | None = None,
+) -> optuna.Study:
     """Create or join a study and run ``n_trials`` trials in this process.
 
     :param config: the study's settings.
@@ -501,28 +589,44 @@ def run_study(config: TuneConfig, n_trials: int, storage: Any, study_name: str,
     config.run_dir.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        sampler = optuna.samplers.TPESampler(seed=sampler_seed, n_startup_trials=5,
-                                             multivariate=True, constant_liar=True)
+        sampler = optuna.samplers.TPESampler(
+            seed=sampler_seed, n_startup_trials=5, multivariate=True, constant_liar=True
+        )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize",
-                                sampler=sampler, pruner=pruner, load_if_exists=True)
+    study = optuna.create_study(
+        storage=storage,
+        study_name=study_name,
+        direction="maximize",
+        sampler=sampler,
+        pruner=pruner,
+        load_if_exists=True,
+    )
     _check_study_attrs(study, config)
     objective = SelfPlayObjective(config, trainer_cls=trainer_cls)
 
     def progress(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
         value = "" if trial.value is None else f", win rate {trial.value:.3f}"
-        print(f"trial {trial.number} {trial.state.name.lower()}{value} "
-              f"({len(study.trials)} trials in the study)", flush=True)
+        print(
+            f"trial {trial.number} {trial.state.name.lower()}{value} "
+            f"({len(study.trials)} trials in the study)",
+            flush=True,
+        )
 
     # a trial that breaks (NaN in training, a bad setting) is marked FAIL with its reason and
     # the study goes on; anything else (Ctrl-C, a bug) stops this worker
-    study.optimize(objective, n_trials=n_trials, callbacks=[progress], gc_after_trial=True,
-                   catch=(ValueError, RuntimeError, FloatingPointError))
+    study.optimize(
+        objective,
+        n_trials=n_trials,
+        callbacks=[progress],
+        gc_after_trial=True,
+        catch=(ValueError, RuntimeError, FloatingPointError),
+    )
     return study
 
 
-def summarize(study: optuna.Study, out_dir: str | Path,
-              print_fn: Callable[[str], None] = print) -> dict[str, Any]:
+def summarize(
+    study: optuna.Study, out_dir: str | Path, print_fn: Callable[[str], None] = print
+) -> dict[str, Any]:
     """Print the best trial and its command line; save optimization history and parameter
     importance plots as PNG.
 
@@ -541,8 +645,11 @@ def summarize(study: optuna.Study, out_dir: str | Path,
     out_dir.mkdir(parents=True, exist_ok=True)
     states = [t.state for t in study.trials]
     counts = {s.name.lower(): states.count(s) for s in TrialState if states.count(s)}
-    print_fn(f"study {study.study_name!r}: {len(states)} trials ("
-             + ", ".join(f"{n} {k}" for k, n in counts.items()) + ")")
+    print_fn(
+        f"study {study.study_name!r}: {len(states)} trials ("
+        + ", ".join(f"{n} {k}" for k, n in counts.items())
+        + ")"
+    )
     complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
     best = study.best_trial if complete else None
     if best is None:
@@ -586,7 +693,7 @@ def summarize(study: optuna.Study, out_dir: str | Path,
 
 def default_study_name(env_id: str) -> str:
     """The study name used without ``--study-name``: ``tune-<EnvId>``."""
-    return "tune-" + (env_id[len(NAMESPACE):] if env_id.startswith(NAMESPACE) else env_id)
+    return "tune-" + (env_id[len(NAMESPACE) :] if env_id.startswith(NAMESPACE) else env_id)
 
 
 def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin alias

@@ -92,9 +92,7 @@ def worker_failure_message(directory: str | os.PathLike[str], exc: BaseException
                 causes.append(path.read_text().strip())
     if causes:
         return "an env worker failed: " + "; ".join(dict.fromkeys(causes))
-    return (
-        f"an env worker died ({type(exc).__name__}); its traceback, if any, is above on stderr"
-    )
+    return f"an env worker died ({type(exc).__name__}); its traceback, if any, is above on stderr"
 
 
 def _innermost(venv: VecEnv) -> VecEnv:

@@ -62,14 +62,29 @@ class SelfPlayEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}  # per instance: the game's
 
-    def __init__(self, game: str = "sumo-ants", opponent: Any = "random", delta: float = 0.5,
-                 seat: int | str = "random", role: str | None = None, alpha: float = 1.0,
-                 randomization: float = 1.0, render_mode: str | None = None,
-                 initial_opponent: str = "random", pool: list[str] | None = None,
-                 opponent_deterministic: bool = False, cache_size: int = 16,
-                 **game_kwargs: Any) -> None:
-        self.game: TwoPlayerGame = make_game(game, parallel=False, randomization=randomization,
-                                             render_mode=render_mode, **game_kwargs)
+    def __init__(
+        self,
+        game: str = "sumo-ants",
+        opponent: Any = "random",
+        delta: float = 0.5,
+        seat: int | str = "random",
+        role: str | None = None,
+        alpha: float = 1.0,
+        randomization: float = 1.0,
+        render_mode: str | None = None,
+        initial_opponent: str = "random",
+        pool: list[str] | None = None,
+        opponent_deterministic: bool = False,
+        cache_size: int = 16,
+        **game_kwargs: Any,
+    ) -> None:
+        self.game: TwoPlayerGame = make_game(
+            game,
+            parallel=False,
+            randomization=randomization,
+            render_mode=render_mode,
+            **game_kwargs,
+        )
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.game.metadata["render_fps"]}
         self._seat_choice = self._resolve_seat(seat, role)
@@ -84,8 +99,9 @@ class SelfPlayEnv(gymnasium.Env):
         self.initial_opponent = initial_opponent
         self.pool = validate_pool(pool)
         if not isinstance(opponent_deterministic, (bool, np.bool_)):
-            raise TypeError("opponent_deterministic must be a bool, "
-                            f"got {opponent_deterministic!r}")
+            raise TypeError(
+                f"opponent_deterministic must be a bool, got {opponent_deterministic!r}"
+            )
         self.opponent_deterministic = bool(opponent_deterministic)
         self.cache_size = int(cache_size)
         self._sampler: OpponentSampler | None = None
@@ -108,8 +124,9 @@ class SelfPlayEnv(gymnasium.Env):
         """Set the world randomization level (takes effect at the next reset)."""
         self.game.set_randomization(level)
 
-    def set_opponent_source(self, source: Any, delta: float | None = None,
-                            pool: list[str] | None = None) -> None:
+    def set_opponent_source(
+        self, source: Any, delta: float | None = None, pool: list[str] | None = None
+    ) -> None:
         """Choose who plays the other seat from the next reset on.
 
         :param source: see the ``opponent`` parameter of the class.
@@ -125,17 +142,24 @@ class SelfPlayEnv(gymnasium.Env):
         act_space = self.game.action_spaces[opp_seat]
         if isinstance(source, (str, os.PathLike)) and os.path.isdir(source):
             self._sampler = OpponentSampler(
-                source, delta=self.delta, initial_opponent=self.initial_opponent,
-                cache_size=self.cache_size, observation_space=obs_space,
-                action_space=act_space, names=self.pool,
-                deterministic=self.opponent_deterministic, game=self.game.name,
-                cache=shared_cache(self, self.cache_size, obs_space, act_space))
+                source,
+                delta=self.delta,
+                initial_opponent=self.initial_opponent,
+                cache_size=self.cache_size,
+                observation_space=obs_space,
+                action_space=act_space,
+                names=self.pool,
+                deterministic=self.opponent_deterministic,
+                game=self.game.name,
+                cache=shared_cache(self, self.cache_size, obs_space, act_space),
+            )
             self._fixed_opponent = None
         else:
             if isinstance(source, (str, os.PathLike)) and os.path.isfile(source):
                 self._check_snapshot_fits(read_info(source))
-            self._fixed_opponent = make_opponent(source, obs_space, act_space,
-                                                 deterministic=self.opponent_deterministic)
+            self._fixed_opponent = make_opponent(
+                source, obs_space, act_space, deterministic=self.opponent_deterministic
+            )
             self._sampler = None
         self.opponent_source = source
 
@@ -147,8 +171,9 @@ class SelfPlayEnv(gymnasium.Env):
         game_seed = None if seed is None else int(self.np_random.integers(2**31))
         observations, _ = self.game.reset(seed=game_seed)
         if self._sampler is not None:
-            self.opponent = self._sampler.sample(self.np_random,
-                                                 role=self.game.roles[1 - self.seat])
+            self.opponent = self._sampler.sample(
+                self.np_random, role=self.game.roles[1 - self.seat]
+            )
         else:
             self.opponent = self._fixed_opponent
         assert self.opponent is not None
@@ -165,8 +190,9 @@ class SelfPlayEnv(gymnasium.Env):
         assert self.opponent is not None
         action = np.asarray(action)
         if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, "
-                             f"got {action.shape}")
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got {action.shape}"
+            )
         try:
             opponent_action = self.opponent.act(self._opponent_obs)
         except NonFiniteActionError:
@@ -202,13 +228,17 @@ class SelfPlayEnv(gymnasium.Env):
     def _check_snapshot_fits(self, info: SnapshotInfo) -> None:
         """Refuse a fixed snapshot opponent trained for another game or another role."""
         if info.game is not None and info.game != self.game.name:
-            raise ValueError(f"snapshot {info.path} was trained for {info.game!r}; this env "
-                             f"plays {self.game.name!r}")
+            raise ValueError(
+                f"snapshot {info.path} was trained for {info.game!r}; this env "
+                f"plays {self.game.name!r}"
+            )
         seats = (0, 1) if self._seat_choice == "random" else (1 - self.seat,)
         for seat in seats:
             if info.role is not None and info.role != self.game.roles[seat]:
-                raise ValueError(f"snapshot {info.path} was trained as {info.role}; here it "
-                                 f"would play the {self.game.roles[seat]} seat")
+                raise ValueError(
+                    f"snapshot {info.path} was trained as {info.role}; here it "
+                    f"would play the {self.game.roles[seat]} seat"
+                )
 
     def _retire_opponent(self) -> np.ndarray:
         """Replace an opponent that played a NaN or infinite action for good (with a warning)
@@ -219,12 +249,17 @@ class SelfPlayEnv(gymnasium.Env):
         if self._sampler is not None and snapshot is not None:
             self.opponent = self._sampler.retire(snapshot.info.path, reason)
         else:
-            warnings.warn(f"SelfPlayEnv: {reason}; the initial opponent "
-                          f"{self.initial_opponent!r} plays instead from now on", stacklevel=3)
+            warnings.warn(
+                f"SelfPlayEnv: {reason}; the initial opponent "
+                f"{self.initial_opponent!r} plays instead from now on",
+                stacklevel=3,
+            )
             opp_seat = 1 - self.seat
-            self.opponent = make_opponent(self.initial_opponent,
-                                          self.game.observation_spaces[opp_seat],
-                                          self.game.action_spaces[opp_seat])
+            self.opponent = make_opponent(
+                self.initial_opponent,
+                self.game.observation_spaces[opp_seat],
+                self.game.action_spaces[opp_seat],
+            )
             if self._sampler is None:
                 self._fixed_opponent = self.opponent
         self.opponent.reset()
@@ -234,13 +269,19 @@ class SelfPlayEnv(gymnasium.Env):
         roles = self.game.roles
         if role is not None:
             if role not in roles:
-                raise ValueError(f"unknown role {role!r} for {self.game.name}; "
-                                 f"expected one of {list(roles)}")
+                raise ValueError(
+                    f"unknown role {role!r} for {self.game.name}; expected one of {list(roles)}"
+                )
             return roles.index(role)
         if not self.game.symmetric:
-            raise ValueError(f"{self.game.name} is asymmetric: choose the learner with "
-                             f"role= one of {list(roles)}")
-        if seat == "random" or (isinstance(seat, (int, np.integer)) and int(seat) in (0, 1)
-                                and not isinstance(seat, bool)):
+            raise ValueError(
+                f"{self.game.name} is asymmetric: choose the learner with "
+                f"role= one of {list(roles)}"
+            )
+        if seat == "random" or (
+            isinstance(seat, (int, np.integer))
+            and int(seat) in (0, 1)
+            and not isinstance(seat, bool)
+        ):
             return seat if seat == "random" else int(seat)
         raise ValueError(f"unknown seat {seat!r}; expected 0, 1 or 'random'")

@@ -30,8 +30,15 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-__all__ = ["SCRIPTS", "apply_trial_params", "convert_selfplay_params", "main", "register",
-           "run_folder", "sample_selfplay_ppo_params"]
+__all__ = [
+    "SCRIPTS",
+    "apply_trial_params",
+    "convert_selfplay_params",
+    "main",
+    "register",
+    "run_folder",
+    "sample_selfplay_ppo_params",
+]
 
 SCRIPTS = ("train", "enjoy", "record_video")
 """rl-zoo3 scripts ``python -m sb3_selfplay.zoo`` runs."""
@@ -109,9 +116,14 @@ def apply_trial_params(callback: Any, trial: Any, n_timesteps: int | None) -> di
 
 
 # ------------------------------------------------------------------------ the sampler
-def sample_selfplay_ppo_params(trial: Any, n_actions: int, n_envs: int,
-                               additional_args: dict, recurrent: bool = False,
-                               n_timesteps: int | None = None) -> dict[str, Any]:
+def sample_selfplay_ppo_params(
+    trial: Any,
+    n_actions: int,
+    n_envs: int,
+    additional_args: dict,
+    recurrent: bool = False,
+    n_timesteps: int | None = None,
+) -> dict[str, Any]:
     """rl-zoo3 sampler for PPO / RecurrentPPO on the self-play envs.
 
     Samples :func:`sb3_selfplay.tune.sample_params` (without pools) and returns the PPO
@@ -128,17 +140,28 @@ def sample_selfplay_ppo_params(trial: Any, n_actions: int, n_envs: int,
     from .tune import sample_params
 
     params = sample_params(trial, int(n_timesteps or 1_000_000), n_envs=n_envs, max_pool=1)
-    return _ppo_kwargs(params.learning_rate, params.n_steps, params.batch_size, params.n_epochs,
-                       params.width, recurrent)
+    return _ppo_kwargs(
+        params.learning_rate,
+        params.n_steps,
+        params.batch_size,
+        params.n_epochs,
+        params.width,
+        recurrent,
+    )
 
 
-def _ppo_kwargs(learning_rate: float, n_steps: int, batch_size: int, n_epochs: int, width: int,
-                recurrent: bool) -> dict[str, Any]:
+def _ppo_kwargs(
+    learning_rate: float, n_steps: int, batch_size: int, n_epochs: int, width: int, recurrent: bool
+) -> dict[str, Any]:
     from .presets import policy_kwargs
 
-    return dict(learning_rate=learning_rate, n_steps=n_steps, batch_size=batch_size,
-                n_epochs=n_epochs,
-                policy_kwargs=policy_kwargs("recurrentppo" if recurrent else "ppo", width))
+    return dict(
+        learning_rate=learning_rate,
+        n_steps=n_steps,
+        batch_size=batch_size,
+        n_epochs=n_epochs,
+        policy_kwargs=policy_kwargs("recurrentppo" if recurrent else "ppo", width),
+    )
 
 
 def convert_selfplay_params(params: dict[str, Any], recurrent: bool = False) -> dict[str, Any]:
@@ -158,11 +181,20 @@ def convert_selfplay_params(params: dict[str, Any], recurrent: bool = False) -> 
     batch_size = min(2 ** int(params["batch_size_pow"]), n_steps)
     left = {key: params[key] for key in SELFPLAY_KEYS if key in params}
     if left:
-        warnings.warn("rl-zoo3 --trial-id applies the trial's PPO settings only; set these in "
-                      f"SelfPlayCallback's entry of the hyperparameter file: {left} "
-                      "(anneal_timesteps = anneal_fraction * n_timesteps)", stacklevel=2)
-    return _ppo_kwargs(float(params["learning_rate"]), n_steps, batch_size,
-                       int(params["n_epochs"]), int(params["width"]), recurrent)
+        warnings.warn(
+            "rl-zoo3 --trial-id applies the trial's PPO settings only; set these in "
+            f"SelfPlayCallback's entry of the hyperparameter file: {left} "
+            "(anneal_timesteps = anneal_fraction * n_timesteps)",
+            stacklevel=2,
+        )
+    return _ppo_kwargs(
+        float(params["learning_rate"]),
+        n_steps,
+        batch_size,
+        int(params["n_epochs"]),
+        int(params["width"]),
+        recurrent,
+    )
 
 
 def _dispatcher(algo: str, original: Any) -> Any:
@@ -173,9 +205,14 @@ def _dispatcher(algo: str, original: Any) -> Any:
         env_id = getattr(getattr(manager, "env_name", None), "gym_id", "")
         if not str(env_id).startswith(NAMESPACE):
             return original(trial, n_actions, n_envs, additional_args)
-        return sample_selfplay_ppo_params(trial, n_actions, n_envs, additional_args,
-                                          recurrent=algo == "ppo_lstm",
-                                          n_timesteps=getattr(manager, "n_timesteps", None))
+        return sample_selfplay_ppo_params(
+            trial,
+            n_actions,
+            n_envs,
+            additional_args,
+            recurrent=algo == "ppo_lstm",
+            n_timesteps=getattr(manager, "n_timesteps", None),
+        )
 
     setattr(sample, _MARK, original)
     sample.__name__ = f"sample_{algo}_params_selfplay"
@@ -228,17 +265,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in SCRIPTS:
         given = f" (got {argv[0]!r})" if argv and argv[0] not in ("-h", "--help") else ""
-        print(f"usage: python -m sb3_selfplay.zoo {{{','.join(SCRIPTS)}}} [ARGS...]{given}\n"
-              "runs rl-zoo3's script after importing sb3_selfplay (registers its env ids)",
-              file=sys.stderr)
+        print(
+            f"usage: python -m sb3_selfplay.zoo {{{','.join(SCRIPTS)}}} [ARGS...]{given}\n"
+            "runs rl-zoo3's script after importing sb3_selfplay (registers its env ids)",
+            file=sys.stderr,
+        )
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     import sb3_selfplay  # noqa: F401  (registers the env ids)
 
     try:
         import rl_zoo3  # noqa: F401
     except ImportError:
-        print("error: rl-zoo3 is not installed: pip install 'sb3-selfplay[zoo]'",
-              file=sys.stderr)
+        print("error: rl-zoo3 is not installed: pip install 'sb3-selfplay[zoo]'", file=sys.stderr)
         return 2
     register()
     script = argv[0]

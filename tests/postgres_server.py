@@ -27,8 +27,10 @@ def _bin_dir() -> Path | None:
     found = shutil.which("pg_ctl")
     if found and shutil.which("initdb"):
         return Path(os.path.realpath(found)).parent
-    candidates = sorted(glob.glob("/usr/lib/postgresql/*/bin/pg_ctl"),
-                        key=lambda p: int(Path(p).parts[-3]) if Path(p).parts[-3].isdigit() else 0)
+    candidates = sorted(
+        glob.glob("/usr/lib/postgresql/*/bin/pg_ctl"),
+        key=lambda p: int(Path(p).parts[-3]) if Path(p).parts[-3].isdigit() else 0,
+    )
     for candidate in reversed(candidates):
         folder = Path(candidate).parent
         if (folder / "initdb").is_file():
@@ -53,11 +55,12 @@ def _run_as() -> list[str] | None:
 def why_unavailable() -> str | None:
     """``None`` when a server can be started, else the reason."""
     if _bin_dir() is None:
-        return ("PostgreSQL server binaries (initdb, pg_ctl) not found: "
-                "apt-get install postgresql")
+        return "PostgreSQL server binaries (initdb, pg_ctl) not found: apt-get install postgresql"
     if _run_as() is None:
-        return ("running as root without a 'postgres' user and runuser: PostgreSQL refuses to "
-                "run as root (apt-get install postgresql creates the user)")
+        return (
+            "running as root without a 'postgres' user and runuser: PostgreSQL refuses to "
+            "run as root (apt-get install postgresql creates the user)"
+        )
     import importlib.util
 
     if not any(importlib.util.find_spec(m) for m in ("psycopg", "psycopg2")):
@@ -103,18 +106,41 @@ def postgres_server() -> Iterator[PostgresServer]:
     port = _free_port()
 
     def run(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([*prefix, *args], capture_output=True, text=True, timeout=120,
-                              cwd=root)
+        return subprocess.run(
+            [*prefix, *args], capture_output=True, text=True, timeout=120, cwd=root
+        )
 
     try:
-        result = run(str(bin_dir / "initdb"), "-D", str(data), "-U", "postgres",
-                     "--auth=trust", "-E", "UTF8", "--no-sync")
+        result = run(
+            str(bin_dir / "initdb"),
+            "-D",
+            str(data),
+            "-U",
+            "postgres",
+            "--auth=trust",
+            "-E",
+            "UTF8",
+            "--no-sync",
+        )
         if result.returncode != 0:
             raise RuntimeError(f"initdb failed: {result.stderr.strip()}")
-        options = (f"-c listen_addresses=127.0.0.1 -p {port} "
-                   f"-c unix_socket_directories={root} -c fsync=off")
-        result = run(str(bin_dir / "pg_ctl"), "-D", str(data), "-l", str(log), "-o", options,
-                     "-w", "-t", "60", "start")
+        options = (
+            f"-c listen_addresses=127.0.0.1 -p {port} "
+            f"-c unix_socket_directories={root} -c fsync=off"
+        )
+        result = run(
+            str(bin_dir / "pg_ctl"),
+            "-D",
+            str(data),
+            "-l",
+            str(log),
+            "-o",
+            options,
+            "-w",
+            "-t",
+            "60",
+            "start",
+        )
         if result.returncode != 0:
             text = log.read_text() if log.is_file() else ""
             raise RuntimeError(f"pg_ctl start failed: {result.stderr.strip()}\n{text}")

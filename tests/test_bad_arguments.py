@@ -22,9 +22,13 @@ from sb3_selfplay.view import SelfPlayEnv
 def _nan_playing_policy(env: SelfPlayEnv) -> ActorCriticPolicy:
     """Finite weights whose forward pass overflows to inf - inf = NaN (identity activations)."""
     seat = 1 - env.seat
-    policy = ActorCriticPolicy(env.game.observation_spaces[seat], env.game.action_spaces[seat],
-                               lambda _: 3e-4, net_arch=dict(pi=[2, 2], vf=[2]),
-                               activation_fn=torch.nn.Identity)
+    policy = ActorCriticPolicy(
+        env.game.observation_spaces[seat],
+        env.game.action_spaces[seat],
+        lambda _: 3e-4,
+        net_arch=dict(pi=[2, 2], vf=[2]),
+        activation_fn=torch.nn.Identity,
+    )
     with torch.no_grad():
         net = policy.mlp_extractor.policy_net
         net[0].weight.zero_()
@@ -38,8 +42,9 @@ def _nan_playing_policy(env: SelfPlayEnv) -> ActorCriticPolicy:
 
 
 def test_frozen_opponent_playing_nan_is_retired_for_good(tmp_path):
-    env = SelfPlayEnv("sumo-ants", opponent=str(tmp_path), delta=0.0, max_steps=20,
-                      opponent_deterministic=True)
+    env = SelfPlayEnv(
+        "sumo-ants", opponent=str(tmp_path), delta=0.0, max_steps=20, opponent_deterministic=True
+    )
     path = SnapshotStore(tmp_path).save(_nan_playing_policy(env), timestep=1).path
     _, info = env.reset(seed=0)
     assert info["opponent"] == "main/v00000001"
@@ -57,8 +62,9 @@ def test_frozen_opponent_playing_nan_is_retired_for_good(tmp_path):
 def test_fixed_snapshot_opponent_playing_nan_is_replaced(tmp_path):
     probe = SelfPlayEnv("sumo-ants")
     path = SnapshotStore(tmp_path).save(_nan_playing_policy(probe), timestep=1).path
-    env = SelfPlayEnv("sumo-ants", opponent=str(path), initial_opponent="zero",
-                      opponent_deterministic=True)
+    env = SelfPlayEnv(
+        "sumo-ants", opponent=str(path), initial_opponent="zero", opponent_deterministic=True
+    )
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="non-finite action.*'zero'"):
         _, reward, _, _, info = env.step(np.zeros(env.action_space.shape))
@@ -93,8 +99,14 @@ def test_mujoco_warnings_never_write_files_into_the_working_directory(tmp_path):
         "assert game.data.warning.number[int(mujoco.mjtWarning.mjWARN_BADCTRL)] > 0\n"
     )
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert list(tmp_path.iterdir()) == []
     assert "CTRL" in result.stderr  # the warning still reaches the user, through logging
@@ -111,8 +123,9 @@ def test_pool_must_be_a_list_not_a_string(tmp_path):
 def test_pool_of_absent_members_warns_once(tmp_path):
     env = SelfPlayEnv("sumo-ants", opponent=str(tmp_path), pool=["nope"])
     env.reset(seed=0)  # an empty store: nothing to warn about yet, training just started
-    policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 3e-4,
-                               net_arch=dict(pi=[4], vf=[4]))
+    policy = ActorCriticPolicy(
+        env.observation_space, env.action_space, lambda _: 3e-4, net_arch=dict(pi=[4], vf=[4])
+    )
     SnapshotStore(tmp_path).save(policy, timestep=1)
     with pytest.warns(UserWarning, match=r"none of the pool members \['nope'\].*\['main'\]"):
         env.reset(seed=1)
@@ -124,14 +137,18 @@ def test_pool_of_absent_members_warns_once(tmp_path):
 
 def test_member_folder_is_not_a_store(tmp_path):
     env = SelfPlayEnv("sumo-ants")
-    policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 3e-4,
-                               net_arch=dict(pi=[4], vf=[4]))
+    policy = ActorCriticPolicy(
+        env.observation_space, env.action_space, lambda _: 3e-4, net_arch=dict(pi=[4], vf=[4])
+    )
     SnapshotStore(tmp_path / "store").save(policy, timestep=1)
     with pytest.raises(ValueError, match=r"one pool member.*pool=\['main'\]"):
         SelfPlayEnv("sumo-ants", opponent=str(tmp_path / "store" / "main"))
     with pytest.raises(ValueError, match="not a snapshot store"):
-        OpponentSampler(Path(tmp_path / "store" / "main"), observation_space=env.observation_space,
-                        action_space=env.action_space)
+        OpponentSampler(
+            Path(tmp_path / "store" / "main"),
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+        )
     # the store itself, and an empty folder (a store before its first snapshot), are fine
     SelfPlayEnv("sumo-ants", opponent=str(tmp_path / "store"))
     (tmp_path / "empty").mkdir()
@@ -144,5 +161,9 @@ def test_opponent_deterministic_must_be_a_bool(bad, tmp_path):
         SelfPlayEnv("sumo-ants", opponent_deterministic=bad)
     env = SelfPlayEnv("sumo-ants")
     with pytest.raises(TypeError, match="must be a bool"):
-        OpponentSampler(tmp_path, observation_space=env.observation_space,
-                        action_space=env.action_space, deterministic=bad)
+        OpponentSampler(
+            tmp_path,
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+            deterministic=bad,
+        )

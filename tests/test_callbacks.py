@@ -37,8 +37,12 @@ class Collector(KVWriter):
 
 
 def _model(n_envs: int = 2, normalize: bool = True, **env_kwargs) -> PPO:
-    venv = make_vec_env("sb3_selfplay/RunToGoalAnts-v0", n_envs=n_envs, seed=0,
-                        env_kwargs={"max_steps": 8, **env_kwargs})
+    venv = make_vec_env(
+        "sb3_selfplay/RunToGoalAnts-v0",
+        n_envs=n_envs,
+        seed=0,
+        env_kwargs={"max_steps": 8, **env_kwargs},
+    )
     if normalize:
         venv = VecNormalize(venv)
     return PPO("MlpPolicy", venv, n_steps=N_STEPS, batch_size=32, n_epochs=1, seed=0)
@@ -52,34 +56,57 @@ def _learn(model: PPO, callback, rollouts: int) -> list[dict]:
 
 
 def test_callbacks_build_from_rl_zoo_hyperparameters(tmp_path):
-    hyperparams = {"callback": [
-        {"sb3_selfplay.callbacks.SelfPlayCallback": {
-            "snapshot_dir": str(tmp_path / "a"), "anneal_timesteps": 1000, "delta": 0.5,
-            "curriculum_timesteps": 500}},
-        {"sb3_selfplay.callbacks.SnapshotCallback": {
-            "snapshot_dir": str(tmp_path / "b"), "every_n_rollouts": 3}},
-        {"sb3_selfplay.callbacks.ExplorationAnnealing": {"anneal_timesteps": 100}},
-        {"sb3_selfplay.callbacks.RandomizationCurriculum": {"curriculum_timesteps": 100,
-                                                            "start": 0.2}},
-        "sb3_selfplay.callbacks.OutcomeLogger",
-    ]}
+    hyperparams = {
+        "callback": [
+            {
+                "sb3_selfplay.callbacks.SelfPlayCallback": {
+                    "snapshot_dir": str(tmp_path / "a"),
+                    "anneal_timesteps": 1000,
+                    "delta": 0.5,
+                    "curriculum_timesteps": 500,
+                }
+            },
+            {
+                "sb3_selfplay.callbacks.SnapshotCallback": {
+                    "snapshot_dir": str(tmp_path / "b"),
+                    "every_n_rollouts": 3,
+                }
+            },
+            {"sb3_selfplay.callbacks.ExplorationAnnealing": {"anneal_timesteps": 100}},
+            {
+                "sb3_selfplay.callbacks.RandomizationCurriculum": {
+                    "curriculum_timesteps": 100,
+                    "start": 0.2,
+                }
+            },
+            "sb3_selfplay.callbacks.OutcomeLogger",
+        ]
+    }
     callbacks = get_callback_list(hyperparams)
     kinds = [type(c) for c in callbacks]
-    assert kinds == [SelfPlayCallback, SnapshotCallback, ExplorationAnnealing,
-                     RandomizationCurriculum, OutcomeLogger]
+    assert kinds == [
+        SelfPlayCallback,
+        SnapshotCallback,
+        ExplorationAnnealing,
+        RandomizationCurriculum,
+        OutcomeLogger,
+    ]
     assert callbacks[0].curriculum is not None and callbacks[0].delta == 0.5
     assert callbacks[1].every_n_rollouts == 3
     assert callbacks[3].start == 0.2
 
 
-@pytest.mark.parametrize("make", [
-    lambda d: SnapshotCallback(d, every_n_rollouts=0),
-    lambda d: ExplorationAnnealing(100, start=1.5),
-    lambda d: ExplorationAnnealing(-1),
-    lambda d: RandomizationCurriculum(100, end=2.0),
-    lambda d: SelfPlayCallback(d, anneal_rollouts=0),
-    lambda d: SelfPlayCallback(d, delta=1.2),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda d: SnapshotCallback(d, every_n_rollouts=0),
+        lambda d: ExplorationAnnealing(100, start=1.5),
+        lambda d: ExplorationAnnealing(-1),
+        lambda d: RandomizationCurriculum(100, end=2.0),
+        lambda d: SelfPlayCallback(d, anneal_rollouts=0),
+        lambda d: SelfPlayCallback(d, delta=1.2),
+    ],
+)
 def test_bad_callback_values_are_refused(make, tmp_path):
     with pytest.raises(ValueError, match=r"must be"):
         make(str(tmp_path))
@@ -131,8 +158,9 @@ def test_outcome_logger_counts_finished_episodes(tmp_path):
     assert outcomes.totals["win"] == outcomes.totals["loss"] == 0
     assert outcomes.win_rate() == 0.0
     rates = [row for row in rows if "selfplay/draw_rate" in row]
-    assert rates and all(r["selfplay/draw_rate"] == 1.0 and r["selfplay/win_rate"] == 0.0
-                         for r in rates)
+    assert rates and all(
+        r["selfplay/draw_rate"] == 1.0 and r["selfplay/win_rate"] == 0.0 for r in rates
+    )
     assert [h[2] for h in outcomes.history] == [1.0, 1.0]
 
 
@@ -143,8 +171,9 @@ def test_selfplay_callback_points_envs_at_the_store_and_logs_ages(tmp_path):
     assert [str(s) for s in model.get_env().get_attr("opponent_source")] == [str(tmp_path)] * 2
     assert selfplay.snapshots.store.versions() == [1, 2, 3, 4, 5]
     assert any(name.startswith("main/v") for name in selfplay.outcomes.opponents)
-    ages = [row["selfplay/opponent_age_mean"] for row in rows
-            if "selfplay/opponent_age_mean" in row]
+    ages = [
+        row["selfplay/opponent_age_mean"] for row in rows if "selfplay/opponent_age_mean" in row
+    ]
     assert ages and all(a >= 0 for a in ages)
     assert any(row.get("selfplay/snapshot_version") == 5 for row in rows)
 

@@ -62,8 +62,14 @@ def test_envs_lists_every_registered_id(capsys):
 
 def test_module_entry_point_runs():
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    done = subprocess.run([sys.executable, "-m", "sb3_selfplay.cli", "envs"],
-                          capture_output=True, text=True, timeout=120, env=env, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "sb3_selfplay.cli", "envs"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     assert "sb3_selfplay/YouShallNotPassRunner-v0" in done.stdout
 
@@ -86,15 +92,30 @@ def test_evaluate_builtin_players(capsys):
 
 
 def test_evaluate_asymmetric_game_with_explicit_seat(capsys):
-    assert main(["evaluate", "kick-and-defend", "zero", "random", "--games", "2",
-                 "--seat-a", "1", *SHORT]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "kick-and-defend",
+                "zero",
+                "random",
+                "--games",
+                "2",
+                "--seat-a",
+                "1",
+                *SHORT,
+            ]
+        )
+        == 0
+    )
     assert "zero on seat 1" in capsys.readouterr().out
 
 
 def test_evaluate_reference_agent(tmp_path, capsys):
     path = _write_reference_file(tmp_path / "my_ant_agent.pkl")
-    assert main(["evaluate", "run-to-goal-ants", f"ref:{path}", "zero", "--games", "2",
-                 *SHORT]) == 0
+    assert (
+        main(["evaluate", "run-to-goal-ants", f"ref:{path}", "zero", "--games", "2", *SHORT]) == 0
+    )
     out = capsys.readouterr().out
     assert "my_ant_agent vs zero" in out
     assert "2 games:" in out
@@ -103,8 +124,23 @@ def test_evaluate_reference_agent(tmp_path, capsys):
 # ------------------------------------------------------------------------------ crossplay
 def test_crossplay_prints_matrix_and_ratings_and_plots(tmp_path, capsys):
     plot = tmp_path / "cross.png"
-    assert main(["crossplay", "run-to-goal-ants", "random", "zero", "random", "--games", "2",
-                 "--plot", str(plot), *SHORT]) == 0
+    assert (
+        main(
+            [
+                "crossplay",
+                "run-to-goal-ants",
+                "random",
+                "zero",
+                "random",
+                "--games",
+                "2",
+                "--plot",
+                str(plot),
+                *SHORT,
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "win rate of row vs column" in out
     assert "random#2" in out  # repeated players get distinct names
@@ -127,8 +163,7 @@ def test_unknown_game_is_a_usage_error(capsys):
 
 
 def test_unknown_env_id_lists_valid_ids(tmp_path, capsys):
-    assert main(["train", "Chess-v0", "--timesteps", "10", "--run-dir",
-                 str(tmp_path)]) == 2
+    assert main(["train", "Chess-v0", "--timesteps", "10", "--run-dir", str(tmp_path)]) == 2
     err = _error(capsys)
     assert "error:" in err and "unknown env id 'Chess-v0'" in err
     for env_id in ENV_IDS:
@@ -207,8 +242,18 @@ def test_bad_numbers_are_usage_errors(capsys):
 
 
 # ---------------------------------------------------------------------------------- train
-TINY = ["--n-envs", "1", "--n-steps", "64", "--batch-size", "64", "--max-steps", "40",
-        "--eval-games", "2"]
+TINY = [
+    "--n-envs",
+    "1",
+    "--n-steps",
+    "64",
+    "--batch-size",
+    "64",
+    "--max-steps",
+    "40",
+    "--eval-games",
+    "2",
+]
 
 
 @pytest.fixture(scope="module")
@@ -216,8 +261,17 @@ def trained(tmp_path_factory) -> tuple[Path, str]:
     """A tiny PPO self-play run on Run to Goal Ants (run directory, CLI output)."""
     root = tmp_path_factory.mktemp("train")
     run = root / "run"
-    argv = ["train", "RunToGoalAnts-v0", "--timesteps", "256", *TINY, "--run-dir", str(run),
-            "--save", str(root / "models")]
+    argv = [
+        "train",
+        "RunToGoalAnts-v0",
+        "--timesteps",
+        "256",
+        *TINY,
+        "--run-dir",
+        str(run),
+        "--save",
+        str(root / "models"),
+    ]
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(argv) == 0
@@ -246,8 +300,7 @@ def test_train_writes_snapshots_final_and_table(trained):
 def test_trained_snapshot_plays_through_the_cli(trained, capsys):
     run, _ = trained
     final = SnapshotStore(run / "final").path("m0", 1)
-    assert main(["evaluate", "run-to-goal-ants", str(final), "random", "--games", "2",
-                 *SHORT]) == 0
+    assert main(["evaluate", "run-to-goal-ants", str(final), "random", "--games", "2", *SHORT]) == 0
     assert "m0/v00000001 vs random" in capsys.readouterr().out
     # a Run to Goal snapshot does not fit Sumo's observations
     assert main(["evaluate", "sumo-ants", str(final), "random", *SHORT]) == 2
@@ -257,10 +310,32 @@ def test_trained_snapshot_plays_through_the_cli(trained, capsys):
 
 def test_train_recurrent_ppo(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "sb3_selfplay/SumoAnts-v0", "--algo", "recurrentppo", "--timesteps",
-                 "64", "--n-envs", "1", "--n-steps", "32", "--batch-size", "32",
-                 "--max-steps", "20", "--eval-games", "2", "--run-dir", str(run),
-                 "--no-progress-bar"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "sb3_selfplay/SumoAnts-v0",
+                "--algo",
+                "recurrentppo",
+                "--timesteps",
+                "64",
+                "--n-envs",
+                "1",
+                "--n-steps",
+                "32",
+                "--batch-size",
+                "32",
+                "--max-steps",
+                "20",
+                "--eval-games",
+                "2",
+                "--run-dir",
+                str(run),
+                "--no-progress-bar",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     final = SnapshotStore(run / "final").path("m0", 1)
     assert f"final snapshot of m0: {final}" in out
@@ -268,17 +343,41 @@ def test_train_recurrent_ppo(tmp_path, capsys):
     assert json.loads((run / "run.json").read_text())["hyperparams"]["n_epochs"] == 3  # paper
 
 
-@pytest.mark.skipif(importlib.util.find_spec("tensorboard") is not None,
-                    reason="tensorboard is installed")
+@pytest.mark.skipif(
+    importlib.util.find_spec("tensorboard") is not None, reason="tensorboard is installed"
+)
 def test_tensorboard_log_without_tensorboard(tmp_path, capsys):
-    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--run-dir",
-                 str(tmp_path / "s"), "--tensorboard-log", str(tmp_path / "tb")]) == 2
+    assert (
+        main(
+            [
+                "train",
+                "SumoAnts-v0",
+                "--timesteps",
+                "64",
+                "--run-dir",
+                str(tmp_path / "s"),
+                "--tensorboard-log",
+                str(tmp_path / "tb"),
+            ]
+        )
+        == 2
+    )
     assert "needs the tensorboard package" in _error(capsys)
 
 
 def test_train_rejects_bad_options(tmp_path, capsys):
-    base = ["train", "KickAndDefendKicker-v0", "--timesteps", "64", "--run-dir",
-            str(tmp_path / "s"), "--n-envs", "1", "--n-steps", "32"]
+    base = [
+        "train",
+        "KickAndDefendKicker-v0",
+        "--timesteps",
+        "64",
+        "--run-dir",
+        str(tmp_path / "s"),
+        "--n-envs",
+        "1",
+        "--n-steps",
+        "32",
+    ]
     assert main([*base, "--batch-size", "64"]) == 2
     assert "exceeds the rollout size" in _error(capsys)
     assert main([*base, "--delta", "1.5"]) == 2
@@ -287,16 +386,22 @@ def test_train_rejects_bad_options(tmp_path, capsys):
     assert "must be >= 1" in _error(capsys)
     not_a_dir = tmp_path / "file"
     not_a_dir.write_text("x")
-    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--run-dir",
-                 str(not_a_dir)]) == 2
+    assert main(["train", "SumoAnts-v0", "--timesteps", "64", "--run-dir", str(not_a_dir)]) == 2
     assert "is not a folder" in _error(capsys)
 
 
 def test_crossplay_plot_without_matplotlib_names_the_extra(tmp_path, capsys, monkeypatch):
     real_find_spec = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "matplotlib" else real_find_spec(name, *a))
-    assert main(["crossplay", "sumo-ants", "random", "zero", "--plot",
-                 str(tmp_path / "cp.png"), *SHORT]) == 2
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "matplotlib" else real_find_spec(name, *a),
+    )
+    assert (
+        main(
+            ["crossplay", "sumo-ants", "random", "zero", "--plot", str(tmp_path / "cp.png"), *SHORT]
+        )
+        == 2
+    )
     assert "pip install 'sb3-selfplay[plot]'" in _error(capsys)
     assert not (tmp_path / "cp.png").exists()

@@ -16,8 +16,17 @@ import pytest
 import sb3_selfplay.cli as cli
 from sb3_selfplay.cli import main
 
-TRAIN = ["train", "SumoAnts-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32",
-         "--no-progress-bar"]
+TRAIN = [
+    "train",
+    "SumoAnts-v0",
+    "--timesteps",
+    "64",
+    "--n-envs",
+    "1",
+    "--n-steps",
+    "32",
+    "--no-progress-bar",
+]
 
 
 @pytest.fixture()
@@ -56,31 +65,41 @@ def _one_error_line(err: str, *needles: str) -> str:
         ("--gamma", "0", "--gamma"),
     ],
 )
-def test_bad_train_numbers_are_refused_first(tmp_path, capsys, no_training, option, value,
-                                             needle):
+def test_bad_train_numbers_are_refused_first(tmp_path, capsys, no_training, option, value, needle):
     assert main([*TRAIN, "--run-dir", str(tmp_path / "s"), option, value]) == 2
     _one_error_line(capsys.readouterr().err, needle)
 
 
 def test_good_train_numbers_still_parse():
     args = cli.build_parser().parse_args(
-        [*TRAIN, "--run-dir", "s", "--gamma", "1", "--learning-rate", "1e-5",
-         "--device", "cpu", "--batch-size", "2"]
+        [
+            *TRAIN,
+            "--run-dir",
+            "s",
+            "--gamma",
+            "1",
+            "--learning-rate",
+            "1e-5",
+            "--device",
+            "cpu",
+            "--batch-size",
+            "2",
+        ]
     )
     assert (args.gamma, args.learning_rate, args.device, args.batch_size) == (1.0, 1e-5, "cpu", 2)
-    assert cli.build_parser().parse_args([*TRAIN, "--run-dir", "s",
-                                          "--device", "cuda"]).device == "cuda"
+    assert (
+        cli.build_parser().parse_args([*TRAIN, "--run-dir", "s", "--device", "cuda"]).device
+        == "cuda"
+    )
 
 
 def test_unwritable_save_path_is_refused_before_training(tmp_path, capsys, no_training):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    assert main([*TRAIN, "--run-dir", str(tmp_path / "s"), "--save",
-                 str(blocker / "model")]) == 2
+    assert main([*TRAIN, "--run-dir", str(tmp_path / "s"), "--save", str(blocker / "model")]) == 2
     _one_error_line(capsys.readouterr().err, "--save", "a-file")
     if Path("/proc").is_dir():
-        assert main([*TRAIN, "--run-dir", str(tmp_path / "s"), "--save",
-                     "/proc/nope/m"]) == 2
+        assert main([*TRAIN, "--run-dir", str(tmp_path / "s"), "--save", "/proc/nope/m"]) == 2
         _one_error_line(capsys.readouterr().err, "--save", "/proc/nope")
 
 
@@ -96,8 +115,21 @@ def test_crossplay_plot_format_is_checked_before_any_game(tmp_path, capsys, monk
         raise AssertionError("games were played before --plot was checked")
 
     monkeypatch.setattr(cli, "cross_play", refuse)
-    assert main(["crossplay", "sumo-ants", "random", "zero", "--games", "1",
-                 "--plot", str(tmp_path / "x.jpgx")]) == 2
+    assert (
+        main(
+            [
+                "crossplay",
+                "sumo-ants",
+                "random",
+                "zero",
+                "--games",
+                "1",
+                "--plot",
+                str(tmp_path / "x.jpgx"),
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys.readouterr().err, "--plot", ".jpgx", ".png")
 
 
@@ -136,13 +168,36 @@ def test_a_dying_worker_ends_train_with_its_cause(tmp_path):
     hook.mkdir()
     (hook / "sitecustomize.py").write_text(SITECUSTOMIZE)
     path = os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")])
-    env = dict(os.environ, PYTHONPATH=path, SB3SP_TEST_FAIL_AFTER="40",
-               SB3SP_TEST_MARKER=str(tmp_path / "marker"))
+    env = dict(
+        os.environ,
+        PYTHONPATH=path,
+        SB3SP_TEST_FAIL_AFTER="40",
+        SB3SP_TEST_MARKER=str(tmp_path / "marker"),
+    )
     done = subprocess.run(
-        [sys.executable, "-m", "sb3_selfplay.cli", "train", "SumoAnts-v0", "--timesteps", "4096",
-         "--n-envs", "2", "--vec-env", "subproc", "--n-steps", "128", "--run-dir",
-         str(tmp_path / "s"), "--no-progress-bar"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "sb3_selfplay.cli",
+            "train",
+            "SumoAnts-v0",
+            "--timesteps",
+            "4096",
+            "--n-envs",
+            "2",
+            "--vec-env",
+            "subproc",
+            "--n-steps",
+            "128",
+            "--run-dir",
+            str(tmp_path / "s"),
+            "--no-progress-bar",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 2, done.stderr[-3000:]
     last = done.stderr.strip().splitlines()[-1]

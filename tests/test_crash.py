@@ -26,17 +26,44 @@ TIMESTEPS = ROLLOUT * 14
 
 
 def _command(run: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "sb3_selfplay.cli", "train", "SumoAnts-v0",
-            "--run-dir", str(run), "--timesteps", str(TIMESTEPS), "--n-envs", str(N_ENVS),
-            "--n-steps", str(N_STEPS), "--batch-size", "64", "--n-epochs", "1",
-            "--max-steps", "16", "--checkpoint-every", "2", "--anneal-timesteps", str(ANNEAL),
-            "--eval-games", "2", "--no-progress-bar", "--verbose", "1", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "sb3_selfplay.cli",
+        "train",
+        "SumoAnts-v0",
+        "--run-dir",
+        str(run),
+        "--timesteps",
+        str(TIMESTEPS),
+        "--n-envs",
+        str(N_ENVS),
+        "--n-steps",
+        str(N_STEPS),
+        "--batch-size",
+        "64",
+        "--n-epochs",
+        "1",
+        "--max-steps",
+        "16",
+        "--checkpoint-every",
+        "2",
+        "--anneal-timesteps",
+        str(ANNEAL),
+        "--eval-games",
+        "2",
+        "--no-progress-bar",
+        "--verbose",
+        "1",
+        *extra,
+    ]
 
 
 def _start(run: Path, *extra: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen(_command(run, *extra), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=env)
+    return subprocess.Popen(
+        _command(run, *extra), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+    )
 
 
 def _read_until_saves(process: subprocess.Popen, saves: int) -> list[str]:
@@ -69,8 +96,12 @@ def _check_store(run: Path) -> list[int]:
     import gymnasium
 
     env = gymnasium.make("sb3_selfplay/SumoAnts-v0")
-    sampler = OpponentSampler(run / "store", observation_space=env.observation_space,
-                              action_space=env.action_space, game="sumo-ants")
+    sampler = OpponentSampler(
+        run / "store",
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        game="sumo-ants",
+    )
     assert sampler.pool() == {"m0": versions}
     env.close()
     return versions
@@ -86,8 +117,7 @@ def test_sigkill_then_resume_finishes_the_run(tmp_path):
         state = json.loads((run / "checkpoints" / "m0" / "state.json").read_text())
         assert (run / "checkpoints" / "m0" / state["params"]).is_file()
     before = _check_store(run)
-    done = subprocess.run(_command(run, "--resume"), capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run(_command(run, "--resume"), capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     after = _check_store(run)
     assert after[: len(before)] == before and after == list(range(1, len(after) + 1))
@@ -95,13 +125,16 @@ def test_sigkill_then_resume_finishes_the_run(tmp_path):
     assert state["num_timesteps"] >= TIMESTEPS
     assert "final snapshot of m0" in done.stdout
     # alpha followed the schedule of the whole run, across every restart
-    rows = [json.loads(line) for line in
-            (run / "logs" / "m0" / "progress.jsonl").read_text().splitlines()]
+    rows = [
+        json.loads(line)
+        for line in (run / "logs" / "m0" / "progress.jsonl").read_text().splitlines()
+    ]
     alphas = [(r["step"], r["selfplay/alpha"]) for r in rows if "selfplay/alpha" in r]
     assert alphas and alphas[-1][0] >= TIMESTEPS
     for step, alpha in alphas:
-        assert alpha == pytest.approx(linear_schedule_value(1, 0, ANNEAL, step - ROLLOUT),
-                                      abs=1e-6), (step, alpha)
+        assert alpha == pytest.approx(
+            linear_schedule_value(1, 0, ANNEAL, step - ROLLOUT), abs=1e-6
+        ), (step, alpha)
 
 
 def _worker_pids(parent: int) -> list[int]:
@@ -136,11 +169,13 @@ def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
         for version in store.versions(name):
             load_snapshot(store.path(name, version))
     # the surviving worker checkpointed on its way out; the run resumes
-    states = [json.loads((run / "checkpoints" / n / "state.json").read_text())
-              for n in ("m0", "m1")]
+    states = [
+        json.loads((run / "checkpoints" / n / "state.json").read_text()) for n in ("m0", "m1")
+    ]
     assert all(state["num_timesteps"] >= 0 for state in states)
-    done = subprocess.run(_command(run, "--resume", "--workers", "2"), capture_output=True,
-                          text=True, timeout=600)
+    done = subprocess.run(
+        _command(run, "--resume", "--workers", "2"), capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert "final snapshot of m1" in done.stdout
 

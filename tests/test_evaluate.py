@@ -153,10 +153,17 @@ def test_play_match_is_reproducible_with_random_players():
 
 def test_asymmetric_game_needs_an_explicit_seat():
     with pytest.raises(ValueError, match="asymmetric"):
-        play_match("kick-and-defend", "random", "zero", n_games=2, seat_a="alternate",
-                   game_kwargs={"max_steps": 2})
-    result = play_match("kick-and-defend", "random", "zero", n_games=2, seat_a=0,
-                        game_kwargs={"max_steps": 2})
+        play_match(
+            "kick-and-defend",
+            "random",
+            "zero",
+            n_games=2,
+            seat_a="alternate",
+            game_kwargs={"max_steps": 2},
+        )
+    result = play_match(
+        "kick-and-defend", "random", "zero", n_games=2, seat_a=0, game_kwargs={"max_steps": 2}
+    )
     assert result.n == 2
 
 
@@ -236,8 +243,9 @@ def _check_symmetric_bookkeeping(result: CrossPlayResult, n_games: int) -> None:
         for j in range(k):
             if i != j:
                 assert result.games[i, j] == n_games
-                assert result.wins[i, j] + result.draws[i, j] + result.wins[j, i] \
-                    == result.games[i, j]
+                assert (
+                    result.wins[i, j] + result.draws[i, j] + result.wins[j, i] == result.games[i, j]
+                )
 
 
 def test_cross_play_bookkeeping_with_forced_outcomes():
@@ -260,8 +268,9 @@ def test_cross_play_bookkeeping_with_forced_outcomes():
 
 def test_cross_play_time_limit_draws_by_name():
     players = {"random": "random", "zero": "zero", "scripted": ScriptedPlayer()}
-    result = cross_play("run-to-goal-ants", players, n_games=2, progress=False,
-                        game_kwargs={"max_steps": 4})
+    result = cross_play(
+        "run-to-goal-ants", players, n_games=2, progress=False, game_kwargs={"max_steps": 4}
+    )
     _check_symmetric_bookkeeping(result, 2)
     assert (result.wins == 0).all()
     assert result.draws.sum() == 2 * 3 * 2  # 3 pairs, 2 games, counted from both sides
@@ -270,8 +279,9 @@ def test_cross_play_time_limit_draws_by_name():
 
 def test_cross_play_asymmetric_plays_every_ordered_pair():
     players = {"random": "random", "zero": "zero"}
-    result = cross_play("kick-and-defend", players, n_games=2, progress=False,
-                        game_kwargs={"max_steps": 2})
+    result = cross_play(
+        "kick-and-defend", players, n_games=2, progress=False, game_kwargs={"max_steps": 2}
+    )
     np.testing.assert_array_equal(result.games, [[0, 2], [2, 0]])
     assert (result.wins + result.draws <= result.games).all()
 
@@ -310,20 +320,32 @@ def _outside(fig, text) -> bool:
     """Whether any part of a drawn text lies outside the figure (would be cut off on save)."""
     extent = text.get_window_extent(fig.canvas.get_renderer())
     box = fig.bbox
-    return (extent.x0 < box.x0 - 0.5 or extent.y0 < box.y0 - 0.5 or extent.x1 > box.x1 + 0.5
-            or extent.y1 > box.y1 + 0.5)
+    return (
+        extent.x0 < box.x0 - 0.5
+        or extent.y0 < box.y0 - 0.5
+        or extent.x1 > box.x1 + 0.5
+        or extent.y1 > box.y1 + 0.5
+    )
 
 
-@pytest.mark.parametrize("names", [["a", "b"], ["random", "zero", "main/v00000010"],
-                                   [f"main/v{i:08d}" for i in range(8)]])
+@pytest.mark.parametrize(
+    "names",
+    [["a", "b"], ["random", "zero", "main/v00000010"], [f"main/v{i:08d}" for i in range(8)]],
+)
 def test_cross_play_figure_keeps_every_label_inside(names, tmp_path):
     from sb3_selfplay.evaluate import cross_play_figure
 
     fig = cross_play_figure(_matrix(names), title="cross-play: sumo-ants")
     fig.canvas.draw()
     ax, colorbar = fig.axes
-    texts = [ax.title, ax.xaxis.label, ax.yaxis.label, colorbar.yaxis.label,
-             *ax.get_xticklabels(), *ax.get_yticklabels()]
+    texts = [
+        ax.title,
+        ax.xaxis.label,
+        ax.yaxis.label,
+        colorbar.yaxis.label,
+        *ax.get_xticklabels(),
+        *ax.get_yticklabels(),
+    ]
     assert ax.yaxis.label.get_text() and colorbar.yaxis.label.get_text()
     assert [t.get_text() for t in texts if _outside(fig, t)] == []
     # what is saved is that canvas: the PNG has the figure's own size

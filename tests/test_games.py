@@ -103,20 +103,35 @@ def expected_observation(game, seat: int) -> np.ndarray:
     own_qpos = qpos[2:] if game.name == "kick-and-defend" else qpos
     blocks = [own_qpos, data.qvel[dof_ids]]
     if game.name in HUMANOID_GAMES:
-        blocks += [data.cinert[bodies].ravel(), data.cvel[bodies].ravel(),
-                   data.qfrc_actuator[dof_ids]]
+        blocks += [
+            data.cinert[bodies].ravel(),
+            data.cvel[bodies].ravel(),
+            data.qfrc_actuator[dof_ids],
+        ]
     blocks.append(np.clip(data.cfrc_ext[bodies], -1, 1).ravel())
     if game.name == "kick-and-defend":
         ball = data.joint("ball").qpos[:3]
-        blocks += [other_qpos[:2] - qpos[:2], other_qpos[2:], ball[:2] - qpos[:2], ball[2:],
-                   [4.0 - ball[0], 3.0 - ball[1], -3.0 - ball[1]]]
+        blocks += [
+            other_qpos[:2] - qpos[:2],
+            other_qpos[2:],
+            ball[:2] - qpos[:2],
+            ball[2:],
+            [4.0 - ball[0], 3.0 - ball[1], -3.0 - ball[1]],
+        ]
         return np.concatenate(blocks)
     blocks.append(other_qpos)
     if game.name.startswith("sumo"):
         radius = game.radius
-        blocks += [other_qpos[:2] - qpos[:2], data.xmat[bodies[0]],
-                   [radius, radius - np.linalg.norm(qpos[:2]),
-                    radius - np.linalg.norm(other_qpos[:2]), game.max_steps - game.steps]]
+        blocks += [
+            other_qpos[:2] - qpos[:2],
+            data.xmat[bodies[0]],
+            [
+                radius,
+                radius - np.linalg.norm(qpos[:2]),
+                radius - np.linalg.norm(other_qpos[:2]),
+                game.max_steps - game.steps,
+            ],
+        ]
     return np.concatenate(blocks)
 
 
@@ -326,9 +341,15 @@ class TestKickAndDefendRules:
         game.data.joint("ball").qvel[:3] = (-0.2, 0.0, -3.0)  # fast, but mostly downwards
         assert_running(step_zero(game))
 
-    @pytest.mark.parametrize(("touched", "standing", "keeper"), [
-        (False, True, 1500.0), (True, True, 2000.0), (True, False, 1500.0),
-        (False, False, 1000.0)])
+    @pytest.mark.parametrize(
+        ("touched", "standing", "keeper"),
+        [
+            (False, True, 1500.0),
+            (True, True, 2000.0),
+            (True, False, 1500.0),
+            (False, False, 1000.0),
+        ],
+    )
     def test_time_limit(self, touched, standing, keeper):
         game = new_game("kick-and-defend", max_steps=1)
         game.reset(seed=0)
@@ -408,8 +429,11 @@ def test_dense_terms_match_the_formulas(name):
         _, terminated, _, infos = game.step(actions)
         for seat in (0, 1):
             expected = expected_dense(game, seat, actions[seat], com_before)
-            got = {k: v for k, v in infos[seat].items() if k.startswith("reward_")
-                   and k not in ("reward_dense", "reward_sparse")}
+            got = {
+                k: v
+                for k, v in infos[seat].items()
+                if k.startswith("reward_") and k not in ("reward_dense", "reward_sparse")
+            }
             assert got.keys() == expected.keys()
             for key, value in expected.items():
                 assert got[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
@@ -435,20 +459,28 @@ def test_keeper_outside_its_area_gets_no_positive_alive_bonus():
 def test_observations_in_spec_order(name):
     game = new_game(name, randomization=1.0)
     observations, _ = game.reset(seed=3)
-    sizes = {"sumo-ants": 137, "run-to-goal-ants": 122, "sumo-humans": 395,
-             "run-to-goal-humans": 380, "you-shall-not-pass": 380, "kick-and-defend": 384}
+    sizes = {
+        "sumo-ants": 137,
+        "run-to-goal-ants": 122,
+        "sumo-humans": 395,
+        "run-to-goal-humans": 380,
+        "you-shall-not-pass": 380,
+        "kick-and-defend": 384,
+    }
     for seat in (0, 1):
         assert observations[seat].shape == (sizes[name],)
         assert game.observation_spaces[seat].shape == (sizes[name],)
-        np.testing.assert_allclose(observations[seat], expected_observation(game, seat),
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            observations[seat], expected_observation(game, seat), rtol=0, atol=1e-12
+        )
     rng = np.random.default_rng(0)
     clipped_something = False
     for _ in range(60 if name.startswith("sumo") else 15):  # sumo bodies drop onto the ring
         observations, terminated, _, _ = game.step(random_actions(game, rng))
         for seat in (0, 1):
-            np.testing.assert_allclose(observations[seat], expected_observation(game, seat),
-                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                observations[seat], expected_observation(game, seat), rtol=0, atol=1e-12
+            )
             bodies, _, _ = agent_addresses(game.model, f"agent{seat}/")
             clipped_something |= bool(np.abs(game.data.cfrc_ext[bodies]).max() > 1.0)
         if terminated:
@@ -462,8 +494,9 @@ def test_observation_blocks_of_run_to_goal_ants():
     observations, _ = game.reset(seed=0)
     data = game.data
     obs0, obs1 = observations
-    np.testing.assert_array_equal(obs0[:15], data.joint("agent0/root").qpos.tolist()
-                                  + data.qpos[7:15].tolist())
+    np.testing.assert_array_equal(
+        obs0[:15], data.joint("agent0/root").qpos.tolist() + data.qpos[7:15].tolist()
+    )
     np.testing.assert_array_equal(obs0[-15:], obs1[:15])
     np.testing.assert_array_equal(obs1[-15:], obs0[:15])
     np.testing.assert_array_equal(obs0[15:29], data.qvel[:14])
@@ -484,24 +517,34 @@ def expected_blocks(game, seat: int) -> dict[str, np.ndarray]:
     kick = game.name == "kick-and-defend"
     blocks = {"qpos": qpos[2:] if kick else qpos, "qvel": data.qvel[dof_ids]}
     if game.name in HUMANOID_GAMES:
-        blocks.update(cinert=data.cinert[bodies].ravel(), cvel=data.cvel[bodies].ravel(),
-                      qfrc_actuator=data.qfrc_actuator[dof_ids])
+        blocks.update(
+            cinert=data.cinert[bodies].ravel(),
+            cvel=data.cvel[bodies].ravel(),
+            qfrc_actuator=data.qfrc_actuator[dof_ids],
+        )
     blocks["cfrc_ext"] = np.clip(data.cfrc_ext[bodies], -1, 1).ravel()
     if kick:
         ball = data.joint("ball").qpos[:3]
-        blocks.update(opponent_relative_xy=other_qpos[:2] - qpos[:2],
-                      opponent_qpos=other_qpos[2:], ball_relative_xy=ball[:2] - qpos[:2],
-                      ball_z=ball[2:], goal_minus_ball_x=[4.0 - ball[0]],
-                      posts_minus_ball_y=[3.0 - ball[1], -3.0 - ball[1]])
+        blocks.update(
+            opponent_relative_xy=other_qpos[:2] - qpos[:2],
+            opponent_qpos=other_qpos[2:],
+            ball_relative_xy=ball[:2] - qpos[:2],
+            ball_z=ball[2:],
+            goal_minus_ball_x=[4.0 - ball[0]],
+            posts_minus_ball_y=[3.0 - ball[1], -3.0 - ball[1]],
+        )
         return blocks
     blocks["opponent_qpos"] = other_qpos
     if game.name.startswith("sumo"):
         radius = game.radius
-        blocks.update(opponent_relative_xy=other_qpos[:2] - qpos[:2],
-                      torso_xmat=data.xmat[bodies[0]], ring_radius=[radius],
-                      ring_margin=[radius - np.linalg.norm(qpos[:2])],
-                      opponent_ring_margin=[radius - np.linalg.norm(other_qpos[:2])],
-                      steps_left=[game.max_steps - game.steps])
+        blocks.update(
+            opponent_relative_xy=other_qpos[:2] - qpos[:2],
+            torso_xmat=data.xmat[bodies[0]],
+            ring_radius=[radius],
+            ring_margin=[radius - np.linalg.norm(qpos[:2])],
+            opponent_ring_margin=[radius - np.linalg.norm(other_qpos[:2])],
+            steps_left=[game.max_steps - game.steps],
+        )
     return blocks
 
 
@@ -515,15 +558,22 @@ def test_observation_structure_names_the_blocks_in_order(name):
     for seat in (0, 1):
         structure = game.observation_structures[seat]
         assert sum(structure.values()) == game.observation_spaces[seat].shape[0]
-        assert list(structure)[: len(STRUCTURES[game.agents[seat].body.name])] == \
-            STRUCTURES[game.agents[seat].body.name]
+        assert (
+            list(structure)[: len(STRUCTURES[game.agents[seat].body.name])]
+            == STRUCTURES[game.agents[seat].body.name]
+        )
         expected = expected_blocks(game, seat)
         assert list(structure) == list(expected)
         offset = 0
         for block, size in structure.items():
             assert size == len(expected[block]), block
-            np.testing.assert_allclose(observations[seat][offset : offset + size],
-                                       expected[block], rtol=0, atol=1e-12, err_msg=block)
+            np.testing.assert_allclose(
+                observations[seat][offset : offset + size],
+                expected[block],
+                rtol=0,
+                atol=1e-12,
+                err_msg=block,
+            )
             offset += size
 
 
@@ -539,9 +589,17 @@ def test_view_exposes_the_learners_observation_structure():
 
 
 # ---------------------------------------------------------------------- gymnasium conventions
-@pytest.mark.parametrize(("name", "fps"), [
-    ("sumo-ants", 67), ("sumo-humans", 67), ("run-to-goal-ants", 20), ("run-to-goal-humans", 67),
-    ("you-shall-not-pass", 67), ("kick-and-defend", 67)])
+@pytest.mark.parametrize(
+    ("name", "fps"),
+    [
+        ("sumo-ants", 67),
+        ("sumo-humans", 67),
+        ("run-to-goal-ants", 20),
+        ("run-to-goal-humans", 67),
+        ("you-shall-not-pass", 67),
+        ("kick-and-defend", 67),
+    ],
+)
 def test_render_fps_is_real_time(name, fps):
     game = new_game(name)
     assert game.metadata["render_fps"] == fps == int(np.round(1.0 / game.dt))
@@ -563,11 +621,19 @@ def test_view_render_fps_follows_its_game():
 def test_reward_weights_are_kwargs_with_the_papers_defaults(name):
     paper = new_game(name, randomization=1.0)
     body = paper.agents[0].body
-    assert (paper.ctrl_cost_weight, paper.contact_cost_weight, paper.contact_cost_max,
-            paper.healthy_reward, paper.forward_reward_weight) == (
-        (0.5, 5e-4, math.inf, 1.0, 1.0) if body.name == "ant" else (0.1, 5e-7, 10.0, 5.0, 1.0))
-    weights = {"ctrl_cost_weight": 2 * paper.ctrl_cost_weight, "contact_cost_weight": 0.0,
-               "healthy_reward": 3.0, "forward_reward_weight": 0.5}
+    assert (
+        paper.ctrl_cost_weight,
+        paper.contact_cost_weight,
+        paper.contact_cost_max,
+        paper.healthy_reward,
+        paper.forward_reward_weight,
+    ) == ((0.5, 5e-4, math.inf, 1.0, 1.0) if body.name == "ant" else (0.1, 5e-7, 10.0, 5.0, 1.0))
+    weights = {
+        "ctrl_cost_weight": 2 * paper.ctrl_cost_weight,
+        "contact_cost_weight": 0.0,
+        "healthy_reward": 3.0,
+        "forward_reward_weight": 0.5,
+    }
     custom = new_game(name, randomization=1.0, **weights)
     paper.reset(seed=4)
     custom.reset(seed=4)
@@ -580,20 +646,30 @@ def test_reward_weights_are_kwargs_with_the_papers_defaults(name):
             got, ref = custom_infos[seat], infos[seat]
             assert got["reward_ctrl"] == pytest.approx(2 * ref["reward_ctrl"])
             assert got["reward_contact"] == 0.0
-            assert abs(got["reward_survive"]) == 3.0 or (name == "kick-and-defend"
-                                                        and got["reward_survive"] == 0.0)
+            assert abs(got["reward_survive"]) == 3.0 or (
+                name == "kick-and-defend" and got["reward_survive"] == 0.0
+            )
             assert np.sign(got["reward_survive"]) == np.sign(ref["reward_survive"])
             if "reward_forward" in ref:
                 assert got["reward_forward"] == pytest.approx(0.5 * ref["reward_forward"])
-            assert got["reward_dense"] == pytest.approx(sum(
-                v for k, v in got.items() if k.startswith("reward_")
-                and k not in ("reward_dense", "reward_sparse")))
+            assert got["reward_dense"] == pytest.approx(
+                sum(
+                    v
+                    for k, v in got.items()
+                    if k.startswith("reward_") and k not in ("reward_dense", "reward_sparse")
+                )
+            )
 
 
-@pytest.mark.parametrize(("kwarg", "value"), [("ctrl_cost_weight", -1.0),
-                                                ("contact_cost_weight", float("nan")),
-                                                ("healthy_reward", math.inf),
-                                                ("contact_cost_max", -0.5)])
+@pytest.mark.parametrize(
+    ("kwarg", "value"),
+    [
+        ("ctrl_cost_weight", -1.0),
+        ("contact_cost_weight", float("nan")),
+        ("healthy_reward", math.inf),
+        ("contact_cost_max", -0.5),
+    ],
+)
 def test_bad_reward_weights_are_rejected(kwarg, value):
     with pytest.raises(ValueError, match=kwarg):
         new_game("sumo-ants", **{kwarg: value})
@@ -650,10 +726,17 @@ def test_capsule_mass_fix(name, density):
     assert checked >= 8
 
 
-@pytest.mark.parametrize(("name", "timestep", "iterations"), [
-    ("sumo-ants", 0.003, 1000), ("sumo-humans", 0.003, 1000), ("run-to-goal-humans", 0.003, 1000),
-    ("you-shall-not-pass", 0.003, 1000), ("kick-and-defend", 0.003, 1000),
-    ("run-to-goal-ants", 0.01, None)])
+@pytest.mark.parametrize(
+    ("name", "timestep", "iterations"),
+    [
+        ("sumo-ants", 0.003, 1000),
+        ("sumo-humans", 0.003, 1000),
+        ("run-to-goal-humans", 0.003, 1000),
+        ("you-shall-not-pass", 0.003, 1000),
+        ("kick-and-defend", 0.003, 1000),
+        ("run-to-goal-ants", 0.01, None),
+    ],
+)
 def test_physics_options(name, timestep, iterations):
     game = new_game(name)
     opt = game.model.opt
@@ -666,16 +749,23 @@ def test_physics_options(name, timestep, iterations):
     assert game.dt == pytest.approx(5 * timestep)
 
 
-@pytest.mark.parametrize(("name", "yaws"), [
-    ("sumo-ants", (math.pi, math.pi)), ("sumo-humans", (0.0, math.pi)),
-    ("run-to-goal-ants", (0.0, math.pi)), ("you-shall-not-pass", (0.0, math.pi))])
+@pytest.mark.parametrize(
+    ("name", "yaws"),
+    [
+        ("sumo-ants", (math.pi, math.pi)),
+        ("sumo-humans", (0.0, math.pi)),
+        ("run-to-goal-ants", (0.0, math.pi)),
+        ("you-shall-not-pass", (0.0, math.pi)),
+    ],
+)
 def test_start_poses(name, yaws):
     game = new_game(name)
     game.reset(seed=0)
     for seat, yaw in enumerate(yaws):
         qpos = game.data.joint(f"agent{seat}/root").qpos
-        np.testing.assert_allclose(qpos[3:], [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)],
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            qpos[3:], [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)], atol=1e-12
+        )
         if name.startswith("sumo"):
             assert qpos[2] == 2.5
         else:

@@ -96,8 +96,10 @@ def _hostile_files(src: Path, folder: Path) -> dict[str, Path]:
     add("clip-obs-nan", record=_set(["obs_rms", "clip_obs"], float("nan")))
     add("clip-obs-zero", record=_set(["obs_rms", "clip_obs"], 0.0))
     add("count-inf", record=_set(["obs_rms", "count"], float("inf")))
-    add("huge-layers", record=_set(["policy_kwargs", "net_arch"], {"pi": [6000] * 8,
-                                                                    "vf": [6000] * 8}))
+    add(
+        "huge-layers",
+        record=_set(["policy_kwargs", "net_arch"], {"pi": [6000] * 8, "vf": [6000] * 8}),
+    )
     add("width-bool", record=_set(["policy_kwargs", "net_arch"], {"pi": [True], "vf": [8]}))
 
     # the safetensors header itself nested 200,000 deep
@@ -147,8 +149,15 @@ def test_every_hostile_file_is_refused_naming_it(hostile, monkeypatch):
 
 def test_header_only_reads_refuse_too(hostile):
     _, files = hostile
-    for label in ("deep-json", "timestep-inf", "huge-discrete", "box-shape-inf", "deep-header",
-                  "sparse-tib", "clip-obs-nan"):
+    for label in (
+        "deep-json",
+        "timestep-inf",
+        "huge-discrete",
+        "box-shape-inf",
+        "deep-header",
+        "sparse-tib",
+        "clip-obs-nan",
+    ):
         with pytest.raises(SnapshotError, match=label):
             read_info(files[label])
 
@@ -174,12 +183,14 @@ def test_old_format_fixture_still_loads():
     assert mlp.info.timestep == 123 and mlp.info.game == "sumo-ants" and mlp.info.role is None
     assert np.isinf(mlp.info.observation_space.low[0]) and mlp.info.observation_space.high[1] == 1
     assert mlp.obs_stats is not None and mlp.obs_stats.clip_obs == 5.0
-    np.testing.assert_allclose(mlp.obs_stats.mean, [-0.1982296569458159, 0.08947089394542407,
-                                                     0.29782002023513826])
+    np.testing.assert_allclose(
+        mlp.obs_stats.mean, [-0.1982296569458159, 0.08947089394542407, 0.29782002023513826]
+    )
     with torch.no_grad():
         mean = mlp.policy.get_distribution(torch.tensor([[0.5, -0.25, 2.0]])).distribution.mean
-    np.testing.assert_allclose(mean.numpy(), [[-0.011423134244978428, -0.006568070035427809]],
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        mean.numpy(), [[-0.011423134244978428, -0.006568070035427809]], rtol=1e-6
+    )
     lstm = load_snapshot(FIXTURES / "lstm" / "v00000001.safetensors")
     assert lstm.info.recurrent and lstm.info.role == "kicker" and lstm.obs_stats is None
 
@@ -218,8 +229,9 @@ def test_stale_temp_files_are_removed_and_never_sampled(tmp_path):
     assert store.versions() == [1]  # temp files are never listed, so never sampled
     store.save(_policy(), timestep=2)
     left = sorted(p.name for p in folder.iterdir())
-    assert left == sorted([live.name, other_host.name, "v00000001.safetensors",
-                           "v00000002.safetensors"])
+    assert left == sorted(
+        [live.name, other_host.name, "v00000001.safetensors", "v00000002.safetensors"]
+    )
 
 
 def test_save_publishes_with_one_link_and_retries_the_next_version(tmp_path, monkeypatch):
@@ -243,8 +255,9 @@ def test_file_systems_without_hard_links_fail_clearly(tmp_path, monkeypatch):
 
 
 def test_box_bounds_are_tensors_not_strings(tmp_path):
-    obs = spaces.Box(np.array([-np.inf, -2.0, 0.0], np.float32),
-                     np.array([np.inf, 2.0, 0.5], np.float32))
+    obs = spaces.Box(
+        np.array([-np.inf, -2.0, 0.0], np.float32), np.array([np.inf, 2.0, 0.5], np.float32)
+    )
     policy = ActorCriticPolicy(obs, ACT, lambda _: 3e-4, net_arch=dict(pi=[4], vf=[4]))
     path = SnapshotStore(tmp_path).save(policy, timestep=1).path
     with safe_open(str(path), framework="pt") as handle:
@@ -260,11 +273,17 @@ def test_box_bounds_are_tensors_not_strings(tmp_path):
 
 def test_bad_bound_tensors_are_refused(tmp_path):
     src = _good(tmp_path / "src")
-    wrong_shape = _rewrite(src, tmp_path / "shape.safetensors", tensors=lambda t: t.update(
-        {"space.observation.low": torch.zeros(5, dtype=torch.float64)}))
+    wrong_shape = _rewrite(
+        src,
+        tmp_path / "shape.safetensors",
+        tensors=lambda t: t.update({"space.observation.low": torch.zeros(5, dtype=torch.float64)}),
+    )
     with pytest.raises(SnapshotError, match=r"shape\.safetensors.*Box bounds have shapes"):
         read_info(wrong_shape)
-    wrong_dtype = _rewrite(src, tmp_path / "dtype.safetensors", tensors=lambda t: t.update(
-        {"space.action.high": torch.ones(2, dtype=torch.float32)}))
+    wrong_dtype = _rewrite(
+        src,
+        tmp_path / "dtype.safetensors",
+        tensors=lambda t: t.update({"space.action.high": torch.ones(2, dtype=torch.float32)}),
+    )
     with pytest.raises(SnapshotError, match=r"dtype\.safetensors.*not float64"):
         read_info(wrong_dtype)

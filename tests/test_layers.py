@@ -19,20 +19,28 @@ HEAVY = ("torch", "stable_baselines3", "sb3_contrib")
 
 def _run(code: str) -> dict:
     """Run ``code`` in a fresh interpreter; it prints a JSON object as its last line."""
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def _loaded_after(statement: str) -> list[str]:
-    code = (f"import json, sys\n{statement}\n"
-            f"print(json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)))")
+    code = (
+        f"import json, sys\n{statement}\n"
+        f"print(json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)))"
+    )
     return _run(code)
 
 
-@pytest.mark.parametrize("statement", ["import sb3_selfplay.envs", "import sb3_selfplay",
-                                       "from sb3_selfplay.envs import make_game; "
-                                       "make_game('sumo-ants').reset(seed=0)"])
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import sb3_selfplay.envs",
+        "import sb3_selfplay",
+        "from sb3_selfplay.envs import make_game; make_game('sumo-ants').reset(seed=0)",
+    ],
+)
 def test_import_loads_neither_torch_nor_sb3(statement):
     assert _loaded_after(statement) == []
 
@@ -98,8 +106,9 @@ def test_install_requires_is_what_the_library_imports():
     config = configparser.ConfigParser()
     config.read(REPO / "setup.cfg")
     required = _requirements(config["options"]["install_requires"])
-    extras = {name: _requirements(value)
-              for name, value in config["options.extras_require"].items()}
+    extras = {
+        name: _requirements(value) for name, value in config["options.extras_require"].items()
+    }
     distributions = importlib.metadata.packages_distributions()
     #: imports the library makes only inside the functions that need them, behind an extra
     optional = {"matplotlib": "plot", "optuna": "tune", "sqlalchemy": "tune", "rl_zoo3": "zoo"}

@@ -7,8 +7,14 @@ import pytest
 from pettingzoo.test import parallel_api_test
 from sb3_selfplay.envs import GAMES, ParallelGame, make_game, mix_rewards, unit_interval
 
-NAMES = ["sumo-ants", "sumo-humans", "run-to-goal-ants", "run-to-goal-humans",
-         "you-shall-not-pass", "kick-and-defend"]
+NAMES = [
+    "sumo-ants",
+    "sumo-humans",
+    "run-to-goal-ants",
+    "run-to-goal-humans",
+    "you-shall-not-pass",
+    "kick-and-defend",
+]
 
 
 def test_the_six_games_are_listed():
@@ -22,9 +28,14 @@ def test_parallel_api(name):
     parallel_api_test(env, num_cycles=20)
 
 
-@pytest.mark.parametrize(("name", "agents"), [
-    ("sumo-ants", ["agent0", "agent1"]), ("you-shall-not-pass", ["blocker", "runner"]),
-    ("kick-and-defend", ["kicker", "keeper"])])
+@pytest.mark.parametrize(
+    ("name", "agents"),
+    [
+        ("sumo-ants", ["agent0", "agent1"]),
+        ("you-shall-not-pass", ["blocker", "runner"]),
+        ("kick-and-defend", ["kicker", "keeper"]),
+    ],
+)
 def test_agent_names_and_rewards(name, agents):
     env = make_game(name, alpha=0.5, max_steps=2)
     observations, _ = env.reset(seed=0)
@@ -40,7 +51,8 @@ def test_agent_names_and_rewards(name, agents):
         info = infos[agent]
         assert terminations[agent] and "outcome" in info
         assert rewards[agent] == pytest.approx(
-            0.5 * info["reward_dense"] + 0.5 * info["reward_sparse"])
+            0.5 * info["reward_dense"] + 0.5 * info["reward_sparse"]
+        )
     assert env.agents == []
     assert env.state().shape == (env.game.model.nq + env.game.model.nv,)
 
@@ -58,17 +70,27 @@ def test_unknown_agent_and_bad_alpha():
         make_game("sumo-ants", alpha=2.0)
 
 
-@pytest.mark.parametrize(("name", "symmetric"), [
-    ("sumo-ants", True), ("sumo-humans", True), ("run-to-goal-ants", True),
-    ("run-to-goal-humans", True), ("you-shall-not-pass", False), ("kick-and-defend", False)])
+@pytest.mark.parametrize(
+    ("name", "symmetric"),
+    [
+        ("sumo-ants", True),
+        ("sumo-humans", True),
+        ("run-to-goal-ants", True),
+        ("run-to-goal-humans", True),
+        ("you-shall-not-pass", False),
+        ("kick-and-defend", False),
+    ],
+)
 def test_symmetric_is_known_before_building(name, symmetric):
     cls = GAMES[name][0]
     assert cls.symmetric is symmetric
     assert make_game(name, parallel=False).symmetric is symmetric
 
 
-@pytest.mark.parametrize(("alpha", "dense", "sparse", "expected"), [
-    (1.0, 3.0, -1000.0, 3.0), (0.0, 3.0, -1000.0, -1000.0), (0.25, 4.0, 8.0, 7.0)])
+@pytest.mark.parametrize(
+    ("alpha", "dense", "sparse", "expected"),
+    [(1.0, 3.0, -1000.0, 3.0), (0.0, 3.0, -1000.0, -1000.0), (0.25, 4.0, 8.0, 7.0)],
+)
 def test_mix_rewards(alpha, dense, sparse, expected):
     assert mix_rewards(alpha, dense, sparse) == pytest.approx(expected)
 
@@ -78,10 +100,16 @@ def test_unit_interval_accepts(value):
     assert unit_interval(value, "x") == float(value)
 
 
-@pytest.mark.parametrize(("value", "message"), [
-    (1.5, r"alpha must be in \[0, 1\], got 1.5"), (-0.1, r"must be in \[0, 1\]"),
-    (float("nan"), r"must be in \[0, 1\]"), ("abc", r"alpha must be a number in \[0, 1\]"),
-    (None, "must be a number")])
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (1.5, r"alpha must be in \[0, 1\], got 1.5"),
+        (-0.1, r"must be in \[0, 1\]"),
+        (float("nan"), r"must be in \[0, 1\]"),
+        ("abc", r"alpha must be a number in \[0, 1\]"),
+        (None, "must be a number"),
+    ],
+)
 def test_unit_interval_rejects(value, message):
     with pytest.raises(ValueError, match=message):
         unit_interval(value, "alpha")

@@ -719,7 +719,8 @@ def test_reference_agent_is_a_view_opponent_and_an_evaluation_player():
             break
     # the released runner heads for its goal at x = -4 against a motionless learner
     assert env.unwrapped.game.agents[1].com(env.unwrapped.game.data)[0] < start_x - 1.0
-    seat0 = load_reference_agent(ZOO_DIR / "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl",
-                                 "run-to-goal-ants", seat=0)
+    seat0 = load_reference_agent(
+        ZOO_DIR / "agent-zoo_run-to-goal_ants_agent1_parameters-v1.pkl", "run-to-goal-ants", seat=0
+    )
     result = play_match("run-to-goal-ants", seat0, "zero", n_games=3, seat_a=0)
     assert result.wins >= 2, result

@@ -25,8 +25,9 @@ def _bluish(image: np.ndarray) -> np.ndarray:
 @pytest.mark.usefixtures("offscreen_rendering")
 @pytest.mark.parametrize("name", ["sumo-ants", "kick-and-defend"])
 def test_rgb_array_shows_both_agents(name):
-    game = make_game(name, parallel=False, randomization=0.0, render_mode="rgb_array",
-                     width=WIDTH, height=HEIGHT)
+    game = make_game(
+        name, parallel=False, randomization=0.0, render_mode="rgb_array", width=WIDTH, height=HEIGHT
+    )
     try:
         game.reset(seed=0)
         image = game.render()
@@ -49,8 +50,9 @@ def test_view_renders():
 
     import sb3_selfplay  # noqa: F401
 
-    env = gymnasium.make("sb3_selfplay/RunToGoalAnts-v0", render_mode="rgb_array",
-                         width=WIDTH, height=HEIGHT)
+    env = gymnasium.make(
+        "sb3_selfplay/RunToGoalAnts-v0", render_mode="rgb_array", width=WIDTH, height=HEIGHT
+    )
     try:
         env.reset(seed=0)
         env.step(env.action_space.sample())

@@ -43,16 +43,34 @@ class Recorder(BaseCallback):
 def _train(algo: str, tmp_path: Path, delta: float):
     snapshot_dir = tmp_path / f"{algo}-{delta}"
     # "module:id" makes gymnasium import sb3_selfplay inside the subprocesses too
-    venv = make_vec_env("sb3_selfplay:sb3_selfplay/SumoAnts-v0", n_envs=N_ENVS,
-                        vec_env_cls=SubprocVecEnv,
-                        env_kwargs={"delta": delta, "max_steps": 16}, seed=0)
+    venv = make_vec_env(
+        "sb3_selfplay:sb3_selfplay/SumoAnts-v0",
+        n_envs=N_ENVS,
+        vec_env_cls=SubprocVecEnv,
+        env_kwargs={"delta": delta, "max_steps": 16},
+        seed=0,
+    )
     venv = VecNormalize(venv)
     if algo == "ppo":
-        model = PPO("MlpPolicy", venv, n_steps=N_STEPS, batch_size=64, n_epochs=1,
-                    policy_kwargs=mlp_policy_kwargs(), seed=0)
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            n_steps=N_STEPS,
+            batch_size=64,
+            n_epochs=1,
+            policy_kwargs=mlp_policy_kwargs(),
+            seed=0,
+        )
     else:
-        model = RecurrentPPO("MlpLstmPolicy", venv, n_steps=N_STEPS, batch_size=64, n_epochs=1,
-                             policy_kwargs=lstm_policy_kwargs(), seed=0)
+        model = RecurrentPPO(
+            "MlpLstmPolicy",
+            venv,
+            n_steps=N_STEPS,
+            batch_size=64,
+            n_epochs=1,
+            policy_kwargs=lstm_policy_kwargs(),
+            seed=0,
+        )
     selfplay = SelfPlayCallback(str(snapshot_dir), anneal_timesteps=ANNEAL, delta=delta)
     recorder = Recorder(SnapshotStore(snapshot_dir))
     model.learn(TOTAL, callback=CallbackList([selfplay, recorder]))
@@ -77,12 +95,14 @@ def test_snapshots_appear_with_rising_versions(run_delta0):
 
 def test_delta0_plays_more_than_one_version(run_delta0):
     _, _, _, _, recorder = run_delta0
-    versions = {int(m.group(1)) for _, _, opp, _ in recorder.rows
-                if (m := _VERSION.search(opp))}
+    versions = {int(m.group(1)) for _, _, opp, _ in recorder.rows if (m := _VERSION.search(opp))}
     assert len(versions) >= 3, versions
     # old versions keep being drawn once newer ones exist
-    late = {int(m.group(1)) for t, _, opp, newest in recorder.rows
-            if newest >= 5 and (m := _VERSION.search(opp))}
+    late = {
+        int(m.group(1))
+        for t, _, opp, newest in recorder.rows
+        if newest >= 5 and (m := _VERSION.search(opp))
+    }
     assert min(late) < 4, late
 
 
@@ -108,8 +128,9 @@ def test_reloaded_snapshot_acts_like_its_policy(run_delta0, tmp_path):
     state, start = None, np.ones((1,), dtype=bool)
     for _ in range(6):
         raw = rng.normal(size=space.shape) * 3
-        expected, state = model.predict(venv.normalize_obs(raw)[None], state=state,
-                                        episode_start=start, deterministic=True)
+        expected, state = model.predict(
+            venv.normalize_obs(raw)[None], state=state, episode_start=start, deterministic=True
+        )
         start = np.zeros((1,), dtype=bool)
         np.testing.assert_allclose(opponent.act(raw), expected[0], rtol=1e-5, atol=1e-6)
 

@@ -17,14 +17,33 @@ def test_skip_reasons_are_counted_in_the_summary_under_q(tmp_path):
         "@needs_data\ndef test_a(): pass\n"
         "@needs_data\ndef test_b(): pass\n"
         "def test_c(): pytest.skip('no EGL')\n"
-        "def test_d(): assert True\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get(
-        "PYTHONPATH", "")])}
+        "def test_d(): assert True\n"
+    )
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
+    }
     # load tests/conftest.py as a plugin into a run of the sample file only
-    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "conftest",
-                          "-p", "no:cacheprovider", "--rootdir", str(tmp_path),
-                          str(tmp_path / "test_sample.py")],
-                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "conftest",
+            "-p",
+            "no:cacheprovider",
+            "--rootdir",
+            str(tmp_path),
+            str(tmp_path / "test_sample.py"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "why tests were skipped" in out.stdout
     assert "2 skipped: reference data absent at /x" in out.stdout

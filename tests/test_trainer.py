@@ -61,8 +61,9 @@ def test_view_plays_a_snapshot_only_in_its_role(tmp_path, learner, same_role, ot
 def test_view_refuses_a_snapshot_of_another_game(tmp_path):
     # Run to Goal Humans and You Shall Not Pass have equal spaces (380): only the tag tells
     humans = _snapshot_of("sb3_selfplay/RunToGoalHumans-v0", SnapshotStore(tmp_path), "m0")
-    env = gymnasium.make("sb3_selfplay/YouShallNotPassRunner-v0", opponent=str(tmp_path),
-                         max_steps=5)
+    env = gymnasium.make(
+        "sb3_selfplay/YouShallNotPassRunner-v0", opponent=str(tmp_path), max_steps=5
+    )
     with pytest.warns(UserWarning, match="trained for the game 'run-to-goal-humans'"):
         assert env.reset(seed=0)[1]["opponent"] == "random"
     with pytest.raises(ValueError, match="trained for 'run-to-goal-humans'"):
@@ -71,8 +72,12 @@ def test_view_refuses_a_snapshot_of_another_game(tmp_path):
 
 def test_members_per_role():
     specs = member_specs("sb3_selfplay/KickAndDefendKeeper-v0", 2)
-    assert [(s.name, s.role) for s in specs] == [("kicker0", "kicker"), ("kicker1", "kicker"),
-                                                 ("keeper0", "keeper"), ("keeper1", "keeper")]
+    assert [(s.name, s.role) for s in specs] == [
+        ("kicker0", "kicker"),
+        ("kicker1", "kicker"),
+        ("keeper0", "keeper"),
+        ("keeper1", "keeper"),
+    ]
     assert all(s.opponents == ("keeper0", "keeper1") for s in specs if s.role == "kicker")
     assert all(s.opponents == ("kicker0", "kicker1") for s in specs if s.role == "keeper")
     symmetric = member_specs("SumoAnts-v0", 3)
@@ -87,8 +92,9 @@ def _opponents_seen(trainer: SelfPlayTrainer) -> dict[str, set[str]]:
 
 
 def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", pool=2, hyperparams=TINY,
-                         max_steps=16) as trainer:
+    with SelfPlayTrainer(
+        "SumoAnts-v0", tmp_path / "run", pool=2, hyperparams=TINY, max_steps=16
+    ) as trainer:
         trainer.learn(64 * 6)
         store = trainer.store
         assert store.names() == ["m0", "m1"]
@@ -106,15 +112,20 @@ def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
 
 
 def test_asymmetric_roles_train_together_against_each_other(tmp_path):
-    with SelfPlayTrainer("KickAndDefendKicker-v0", tmp_path / "run", pool=1,
-                         hyperparams=TINY, max_steps=16) as trainer:
+    with SelfPlayTrainer(
+        "KickAndDefendKicker-v0", tmp_path / "run", pool=1, hyperparams=TINY, max_steps=16
+    ) as trainer:
         trainer.learn(64 * 4)
-        assert [(m.name, m.role) for m in trainer.members] == [("kicker0", "kicker"),
-                                                               ("keeper0", "keeper")]
+        assert [(m.name, m.role) for m in trainer.members] == [
+            ("kicker0", "kicker"),
+            ("keeper0", "keeper"),
+        ]
         seen = _opponents_seen(trainer)
         store = trainer.store
-        roles = {name: {load_snapshot(store.path(name, v)).info.role
-                        for v in store.versions(name)} for name in store.names()}
+        roles = {
+            name: {load_snapshot(store.path(name, v)).info.role for v in store.versions(name)}
+            for name in store.names()
+        }
     assert roles == {"kicker0": {"kicker"}, "keeper0": {"keeper"}}
     assert seen["kicker0"] and all(o.startswith("keeper0/") for o in seen["kicker0"])
     assert seen["keeper0"] and all(o.startswith("kicker0/") for o in seen["keeper0"])
@@ -143,7 +154,7 @@ def test_resume_continues_versions_alpha_and_logs(tmp_path):
     assert after[: len(versions)] == versions and after == list(range(1, len(after) + 1))
     log = _alphas(run / "logs" / "m0" / "progress.jsonl")
     assert log[: len(first_log)] == first_log  # appended, not rewritten
-    resumed = log[len(first_log):]
+    resumed = log[len(first_log) :]
     assert resumed, "the resumed run logged nothing"
     for step, alpha in resumed:  # alpha at each rollout follows the schedule of the whole run
         assert alpha == pytest.approx(linear_schedule_value(1, 0, anneal, step - 64), abs=1e-9)
@@ -172,8 +183,10 @@ def test_bad_run_directories(tmp_path):
 
 # ------------------------------------------------------------------ paper defaults
 def test_preset_follows_the_paper_where_it_can():
-    assert preset("KickAndDefendKicker-v0")["anneal_timesteps"] == \
-        2 * preset("SumoHumans-v0")["anneal_timesteps"]
+    assert (
+        preset("KickAndDefendKicker-v0")["anneal_timesteps"]
+        == 2 * preset("SumoHumans-v0")["anneal_timesteps"]
+    )
     lstm = preset("SumoHumans-v0", "recurrentppo")
     assert lstm["n_epochs"] == 3 and lstm["n_steps"] >= 500  # whole episodes for GAE
     assert preset("SumoAnts-v0")["n_epochs"] == 6
@@ -187,7 +200,8 @@ def test_zoo_configs_are_generated_from_the_preset():
     root = Path(__file__).resolve().parents[1] / "zoo_configs"
     for algo, name in (("ppo", "ppo.yml"), ("recurrentppo", "ppo_lstm.yml")):
         assert (root / name).read_text() == zoo_config_text(algo), (
-            f"zoo_configs/{name} is stale: run python -m sb3_selfplay.presets zoo_configs")
+            f"zoo_configs/{name} is stale: run python -m sb3_selfplay.presets zoo_configs"
+        )
 
 
 def test_annealing_continues_after_rl_zoo3_style_reload(tmp_path):
@@ -206,12 +220,12 @@ def test_annealing_continues_after_rl_zoo3_style_reload(tmp_path):
 
 def test_a_saved_snapshot_keeps_the_game_and_role_it_was_given(tmp_path):
     for role in (None, "keeper"):
-        path = _snapshot_of("sb3_selfplay/KickAndDefendKeeper-v0", SnapshotStore(tmp_path),
-                            "keeper0")
+        path = _snapshot_of(
+            "sb3_selfplay/KickAndDefendKeeper-v0", SnapshotStore(tmp_path), "keeper0"
+        )
         info = load_snapshot(path).info
         assert (info.game, info.role) == ("kick-and-defend", "keeper")
         env = gymnasium.make("sb3_selfplay/SumoAnts-v0")
         model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0)
-        info = SnapshotStore(tmp_path).save_model(model, name="m0", game="sumo-ants",
-                                                  role=role)
+        info = SnapshotStore(tmp_path).save_model(model, name="m0", game="sumo-ants", role=role)
         assert (info.game, info.role) == ("sumo-ants", role)

@@ -24,8 +24,7 @@ TINY = ["--n-envs", "1", "--games", "2", "--max-pool", "1", "--sampler-seed", "0
 
 # ------------------------------------------------------------------------- search space
 def test_sampled_settings_are_valid_for_every_budget_and_pool() -> None:
-    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0),
-                                direction="maximize")
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0), direction="maximize")
     for budget, n_envs, max_pool in [(256, 1, 1), (100_000, 4, 3), (2_000_000, 8, 3)]:
         for _ in range(40):
             trial = study.ask()
@@ -46,17 +45,35 @@ def test_sampled_settings_are_valid_for_every_budget_and_pool() -> None:
 
 
 def test_train_command_names_every_setting() -> None:
-    params = tune.TrialParams(learning_rate=1e-4, n_steps=256, batch_size=128, n_epochs=4,
-                              width=64, delta=0.5, anneal_timesteps=1000, snapshot_every=2,
-                              pool=3)
+    params = tune.TrialParams(
+        learning_rate=1e-4,
+        n_steps=256,
+        batch_size=128,
+        n_epochs=4,
+        width=64,
+        delta=0.5,
+        anneal_timesteps=1000,
+        snapshot_every=2,
+        pool=3,
+    )
     words = shlex.split(params.train_command(ENV, "runs/best", 5000, "ppo", seed=7))
     assert words[:3] == ["sb3-selfplay", "train", ENV]
     flags = dict(zip(words[3::2], words[4::2], strict=True))
-    assert flags == {"--run-dir": "runs/best", "--pool": "3", "--algo": "ppo",
-                     "--timesteps": "5000", "--n-steps": "256", "--batch-size": "128",
-                     "--n-epochs": "4", "--learning-rate": "0.0001", "--width": "64",
-                     "--delta": "0.5", "--anneal-timesteps": "1000", "--snapshot-every": "2",
-                     "--seed": "7"}
+    assert flags == {
+        "--run-dir": "runs/best",
+        "--pool": "3",
+        "--algo": "ppo",
+        "--timesteps": "5000",
+        "--n-steps": "256",
+        "--batch-size": "128",
+        "--n-epochs": "4",
+        "--learning-rate": "0.0001",
+        "--width": "64",
+        "--delta": "0.5",
+        "--anneal-timesteps": "1000",
+        "--snapshot-every": "2",
+        "--seed": "7",
+    }
 
 
 # -------------------------------------------------------------------- storages, pruners
@@ -74,13 +91,17 @@ def test_storages_by_name(tmp_path: Path) -> None:
         assert [t.value for t in again.trials] == [1.0]
 
 
-@pytest.mark.parametrize("spec, message", [
-    ("redis://localhost/0", "unknown storage 'redis://localhost/0'"),
-    ("study.db", "unknown storage 'study.db'"),
-    ("postgresql://nobody@127.0.0.1:1/none", "cannot open storage"),
-])
-def test_bad_storage_is_one_line_and_status_2(tmp_path: Path, capsys, spec: str,
-                                              message: str) -> None:
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("redis://localhost/0", "unknown storage 'redis://localhost/0'"),
+        ("study.db", "unknown storage 'study.db'"),
+        ("postgresql://nobody@127.0.0.1:1/none", "cannot open storage"),
+    ],
+)
+def test_bad_storage_is_one_line_and_status_2(
+    tmp_path: Path, capsys, spec: str, message: str
+) -> None:
     status = main(["tune", ENV, "--storage", spec, "--run-dir", str(tmp_path), "--trials", "1"])
     err = capsys.readouterr().err
     assert status == 2
@@ -89,10 +110,15 @@ def test_bad_storage_is_one_line_and_status_2(tmp_path: Path, capsys, spec: str,
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("spec, cls", [("median", optuna.pruners.MedianPruner),
-                                       ("halving", optuna.pruners.SuccessiveHalvingPruner),
-                                       ("none", optuna.pruners.NopPruner),
-                                       ("threshold:0.2", optuna.pruners.ThresholdPruner)])
+@pytest.mark.parametrize(
+    "spec, cls",
+    [
+        ("median", optuna.pruners.MedianPruner),
+        ("halving", optuna.pruners.SuccessiveHalvingPruner),
+        ("none", optuna.pruners.NopPruner),
+        ("threshold:0.2", optuna.pruners.ThresholdPruner),
+    ],
+)
 def test_pruners_by_name(spec: str, cls: type) -> None:
     assert isinstance(tune.make_pruner(spec), cls)
 
@@ -119,12 +145,28 @@ def test_summary_without_enough_complete_trials(tmp_path: Path) -> None:
 # ----------------------------------------------------------------------------- studies
 def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     run_dir = tmp_path / "tune"
-    status = main(["tune", ENV, "--trials", "2", "--budget", "128", "--reports", "2",
-                   "--max-steps", "5", "--run-dir", str(run_dir), *TINY])
+    status = main(
+        [
+            "tune",
+            ENV,
+            "--trials",
+            "2",
+            "--budget",
+            "128",
+            "--reports",
+            "2",
+            "--max-steps",
+            "5",
+            "--run-dir",
+            str(run_dir),
+            *TINY,
+        ]
+    )
     out = capsys.readouterr().out
     assert status == 0
-    study = optuna.load_study(study_name="tune-SumoAnts-v0",
-                              storage=f"sqlite:///{run_dir / 'study.db'}")
+    study = optuna.load_study(
+        study_name="tune-SumoAnts-v0", storage=f"sqlite:///{run_dir / 'study.db'}"
+    )
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
     for trial in study.trials:
         # two evaluations each, at the same nominal steps, real win rates in [0, 1]
@@ -144,8 +186,10 @@ def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
 
     args = build_parser().parse_args(shlex.split(command)[1:])
     assert args.func.__name__ == "_cmd_train"
-    assert (args.n_steps, args.batch_size) == (best.user_attrs["n_steps"],
-                                               best.user_attrs["batch_size"])
+    assert (args.n_steps, args.batch_size) == (
+        best.user_attrs["n_steps"],
+        best.user_attrs["batch_size"],
+    )
     assert (args.n_epochs, args.width) == (best.params["n_epochs"], best.params["width"])
     assert args.delta == pytest.approx(best.params["delta"], abs=1e-3)
     assert args.timesteps == 128 and args.max_steps == 5 and args.n_envs == 1
@@ -158,8 +202,21 @@ def test_worker_with_other_settings_is_refused(tmp_path: Path, capsys) -> None:
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     study = optuna.create_study(storage=storage, study_name="s", direction="maximize")
     study.set_user_attr("budget", 999)
-    status = main(["tune", ENV, "--storage", storage, "--study-name", "s", "--budget", "128",
-                   "--run-dir", str(tmp_path / "run"), *TINY])
+    status = main(
+        [
+            "tune",
+            ENV,
+            "--storage",
+            storage,
+            "--study-name",
+            "s",
+            "--budget",
+            "128",
+            "--run-dir",
+            str(tmp_path / "run"),
+            *TINY,
+        ]
+    )
     assert status == 2
     assert "budget=999" in capsys.readouterr().err
     assert len(optuna.load_study(study_name="s", storage=storage).trials) == 0
@@ -183,18 +240,49 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path: Path) -> 
     goes through Optuna and the database.
     """
     run_dir = tmp_path / "shared"
-    common = [sys.executable, "-m", "sb3_selfplay.cli", "tune", ENV, "--storage", postgres.url,
-              "--study-name", "two-workers", "--trials", "2", "--budget", "128",
-              "--reports", "2", "--max-steps", "1", "--run-dir", str(run_dir),
-              "--n-envs", "1", "--games", "2", "--max-pool", "1"]
+    common = [
+        sys.executable,
+        "-m",
+        "sb3_selfplay.cli",
+        "tune",
+        ENV,
+        "--storage",
+        postgres.url,
+        "--study-name",
+        "two-workers",
+        "--trials",
+        "2",
+        "--budget",
+        "128",
+        "--reports",
+        "2",
+        "--max-steps",
+        "1",
+        "--run-dir",
+        str(run_dir),
+        "--n-envs",
+        "1",
+        "--games",
+        "2",
+        "--max-pool",
+        "1",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     workers = {
-        "A": subprocess.Popen([*common, "--pruner", "none", "--sampler-seed", "1"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              env=env),
-        "B": subprocess.Popen([*common, "--pruner", "threshold:0.5", "--sampler-seed", "2"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              env=env),
+        "A": subprocess.Popen(
+            [*common, "--pruner", "none", "--sampler-seed", "1"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        ),
+        "B": subprocess.Popen(
+            [*common, "--pruner", "threshold:0.5", "--sampler-seed", "2"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        ),
     }
     outputs = {name: proc.communicate(timeout=300)[0] for name, proc in workers.items()}
     for name, proc in workers.items():
@@ -226,27 +314,33 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path: Path) -> 
 
 
 _ZOO_CANDIDATES = (
-    [Path(os.environ["SB3_SELFPLAY_BANSAL_ZOO"])] if os.environ.get("SB3_SELFPLAY_BANSAL_ZOO")
-    else [Path(__file__).resolve().parents[2] / "shared/reference/bansal-zoo",
-          Path("/work/shared/reference/bansal-zoo")]
+    [Path(os.environ["SB3_SELFPLAY_BANSAL_ZOO"])]
+    if os.environ.get("SB3_SELFPLAY_BANSAL_ZOO")
+    else [
+        Path(__file__).resolve().parents[2] / "shared/reference/bansal-zoo",
+        Path("/work/shared/reference/bansal-zoo"),
+    ]
 )
 ZOO_DIR = next((p for p in _ZOO_CANDIDATES if p.is_dir()), _ZOO_CANDIDATES[0])
 KEEPER = "agent-zoo_kick-and-defend_defender_agent2_parameters-v1.pkl"
 KICKER = "agent-zoo_kick-and-defend_kicker_agent1_parameters-v1.pkl"
 
 
-@pytest.mark.skipif(not (ZOO_DIR / KEEPER).is_file(),
-                    reason=f"released agent zoo not found at {ZOO_DIR} "
-                           "(set SB3_SELFPLAY_BANSAL_ZOO)")
+@pytest.mark.skipif(
+    not (ZOO_DIR / KEEPER).is_file(),
+    reason=f"released agent zoo not found at {ZOO_DIR} (set SB3_SELFPLAY_BANSAL_ZOO)",
+)
 def test_reference_joins_the_panel_on_the_other_role(tmp_path: Path) -> None:
-    config = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
-                             reference=str(ZOO_DIR / KEEPER))
+    config = tune.TuneConfig(
+        "sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128, reference=str(ZOO_DIR / KEEPER)
+    )
     objective = tune.SelfPlayObjective(config, trainer_cls=object)
     assert list(objective.panel) == ["zero", "random", f"ref:{Path(KEEPER).stem}"]
     assert objective.panel[f"ref:{Path(KEEPER).stem}"].seat == 1  # the keeper's seat
     assert objective.seat == 0  # the learner kicks
-    wrong = tune.TuneConfig("sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128,
-                            reference=str(ZOO_DIR / KICKER))
+    wrong = tune.TuneConfig(
+        "sb3_selfplay/KickAndDefendKicker-v0", tmp_path, budget=128, reference=str(ZOO_DIR / KICKER)
+    )
     with pytest.raises(ValueError, match="needs a keeper"):
         tune.SelfPlayObjective(wrong, trainer_cls=object)
 

@@ -43,8 +43,14 @@ class RecordingPredictor:
         self.calls: list[dict] = []
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
-        self.calls.append({"obs": np.array(observation), "state": state,
-                           "episode_start": episode_start, "deterministic": deterministic})
+        self.calls.append(
+            {
+                "obs": np.array(observation),
+                "state": state,
+                "episode_start": episode_start,
+                "deterministic": deterministic,
+            }
+        )
         return self.action.copy(), len(self.calls)
 
 
@@ -55,10 +61,13 @@ def test_all_eight_ids_registered():
 
 
 def test_make_with_module_prefix_in_a_fresh_interpreter():
-    code = ("import gymnasium; env = gymnasium.make('sb3_selfplay:sb3_selfplay/SumoAnts-v0'); "
-            "obs, _ = env.reset(seed=0); print(obs.shape)")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=120, check=False)
+    code = (
+        "import gymnasium; env = gymnasium.make('sb3_selfplay:sb3_selfplay/SumoAnts-v0'); "
+        "obs, _ = env.reset(seed=0); print(obs.shape)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "(137,)"
 
@@ -164,8 +173,9 @@ def test_info_keys():
     for key in ("reward_dense", "reward_sparse", "alpha", "opponent"):
         assert key in info
     assert info["opponent"] == "zero" and "outcome" not in info
-    terms = [k for k in info if k.startswith("reward_") and k not in
-             ("reward_dense", "reward_sparse")]
+    terms = [
+        k for k in info if k.startswith("reward_") and k not in ("reward_dense", "reward_sparse")
+    ]
     assert info["reward_dense"] == pytest.approx(sum(info[k] for k in terms))
     _, _, terminated, _, info = env.step(env.action_space.sample())
     assert terminated and info["outcome"] == "draw"
@@ -270,8 +280,9 @@ def test_setters_through_dummy_vec_env():
 
 
 def test_setters_through_subproc_vec_env():
-    venv = SubprocVecEnv([lambda: make("RunToGoalAnts-v0", opponent="random", seat=0)
-                          for _ in range(2)])
+    venv = SubprocVecEnv(
+        [lambda: make("RunToGoalAnts-v0", opponent="random", seat=0) for _ in range(2)]
+    )
     try:
         venv.env_method("set_alpha", 0.0)
         venv.env_method("set_opponent_source", "zero")

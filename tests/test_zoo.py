@@ -19,14 +19,14 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = "sb3_selfplay/SumoAnts-v0"
 FOLDER = "sb3_selfplay-SumoAnts-v0"
 # 5-step games, one env, 64-step rollouts
-TINY_ENV = ["--env-kwargs", "max_steps:5", "--eval-env-kwargs", "max_steps:5",
-            "opponent:'zero'"]
+TINY_ENV = ["--env-kwargs", "max_steps:5", "--eval-env-kwargs", "max_steps:5", "opponent:'zero'"]
 
 
 def _run(args: list[str], cwd: Path) -> str:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    proc = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300, env=env)
+    proc = subprocess.run(
+        [sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=env
+    )
     output = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"{' '.join(args)} failed:\n{output[-4000:]}"
     return output
@@ -36,10 +36,36 @@ def _run(args: list[str], cwd: Path) -> str:
 def trained(tmp_path_factory) -> Path:
     """One tiny ``rl_zoo3.train`` run with an EvalCallback against the zero opponent."""
     cwd = tmp_path_factory.mktemp("zoo")
-    _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
-          "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"), "-f", "logs",
-          "-n", "128", "--eval-freq", "64", "--eval-episodes", "2", "--seed", "0",
-          "--hyperparams", "n_envs:1", "n_steps:64", "batch_size:64", *TINY_ENV], cwd)
+    _run(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--gym-packages",
+            "sb3_selfplay",
+            "--conf-file",
+            str(ROOT / "zoo_configs" / "ppo.yml"),
+            "-f",
+            "logs",
+            "-n",
+            "128",
+            "--eval-freq",
+            "64",
+            "--eval-episodes",
+            "2",
+            "--seed",
+            "0",
+            "--hyperparams",
+            "n_envs:1",
+            "n_steps:64",
+            "batch_size:64",
+            *TINY_ENV,
+        ],
+        cwd,
+    )
     return cwd
 
 
@@ -55,36 +81,113 @@ def test_train_keeps_snapshots_in_its_log_folder_and_evaluates(trained: Path) ->
 
 
 def test_enjoy_headless(trained: Path) -> None:
-    out = _run(["-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV, "--gym-packages",
-                "sb3_selfplay", "-f", "logs", "-n", "12", "--no-render", "--env-kwargs",
-                "max_steps:5"], trained)
+    out = _run(
+        [
+            "-m",
+            "rl_zoo3.enjoy",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--gym-packages",
+            "sb3_selfplay",
+            "-f",
+            "logs",
+            "-n",
+            "12",
+            "--no-render",
+            "--env-kwargs",
+            "max_steps:5",
+        ],
+        trained,
+    )
     assert f"{FOLDER}.zip" in out
 
 
 def test_record_video_through_sb3_selfplay_zoo(trained: Path, offscreen_rendering) -> None:
-    _run(["-m", "sb3_selfplay.zoo", "record_video", "--algo", "ppo", "--env", ENV,
-          "-f", "logs", "-n", "8", "-o", "videos", "--env-kwargs", "max_steps:5"], trained)
+    _run(
+        [
+            "-m",
+            "sb3_selfplay.zoo",
+            "record_video",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "-f",
+            "logs",
+            "-n",
+            "8",
+            "-o",
+            "videos",
+            "--env-kwargs",
+            "max_steps:5",
+        ],
+        trained,
+    )
     videos = list((trained / "videos").glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 0
 
 
 def test_zoo_runner_refuses_unknown_scripts() -> None:
-    proc = subprocess.run([sys.executable, "-m", "sb3_selfplay.zoo", "push_to_hub"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_selfplay.zoo", "push_to_hub"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "record_video" in proc.stderr
 
 
 def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) -> None:
     storage = tmp_path / "study.log"
-    _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
-          "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"), "-f", "logs",
-          "-n", "128", "-optimize", "--n-trials", "2", "--n-evaluations", "1",
-          "--eval-episodes", "1", "--no-optim-plots", "--optimization-log-path", "logs/opt",
-          "--storage", str(storage), "--study-name", "zoo", "--sampler", "random",
-          "--seed", "3", "--hyperparams", "n_envs:1", *TINY_ENV], tmp_path)
-    study = optuna.load_study(study_name="zoo", storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(storage))))
+    _run(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--gym-packages",
+            "sb3_selfplay",
+            "--conf-file",
+            str(ROOT / "zoo_configs" / "ppo.yml"),
+            "-f",
+            "logs",
+            "-n",
+            "128",
+            "-optimize",
+            "--n-trials",
+            "2",
+            "--n-evaluations",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--no-optim-plots",
+            "--optimization-log-path",
+            "logs/opt",
+            "--storage",
+            str(storage),
+            "--study-name",
+            "zoo",
+            "--sampler",
+            "random",
+            "--seed",
+            "3",
+            "--hyperparams",
+            "n_envs:1",
+            *TINY_ENV,
+        ],
+        tmp_path,
+    )
+    study = optuna.load_study(
+        study_name="zoo",
+        storage=optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(storage))
+        ),
+    )
     assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE"]
     for trial in study.trials:
         assert {"delta", "anneal_fraction", "snapshot_every", "width"} <= set(trial.params)
@@ -100,16 +203,44 @@ def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) ->
     assert list((tmp_path / "logs" / "ppo").glob("report_*.csv"))  # pandas was there
 
     # train with a stored trial's settings (rl-zoo3 skips --trial-id 0, so take trial 1)
-    out = _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
-                "sb3_selfplay", "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"),
-                "-f", "best", "-n", "64", "--storage", str(storage), "--study-name", "zoo",
-                "--trial-id", "1", "--hyperparams", "n_envs:1", *TINY_ENV[:2]], tmp_path)
+    out = _run(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--gym-packages",
+            "sb3_selfplay",
+            "--conf-file",
+            str(ROOT / "zoo_configs" / "ppo.yml"),
+            "-f",
+            "best",
+            "-n",
+            "64",
+            "--storage",
+            str(storage),
+            "--study-name",
+            "zoo",
+            "--trial-id",
+            "1",
+            "--hyperparams",
+            "n_envs:1",
+            *TINY_ENV[:2],
+        ],
+        tmp_path,
+    )
     assert "set these in SelfPlayCallback" in out  # says which settings it could not apply
     import yaml
 
     # rl-zoo3 dumps an OrderedDict (a file this test's own run wrote)
-    saved = dict(yaml.load((tmp_path / "best" / "ppo" / f"{FOLDER}_1" / FOLDER /
-                            "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    saved = dict(
+        yaml.load(
+            (tmp_path / "best" / "ppo" / f"{FOLDER}_1" / FOLDER / "config.yml").read_text(),
+            Loader=yaml.UnsafeLoader,
+        )
+    )
     assert saved["n_steps"] == study.trials[1].user_attrs["n_steps"]
     assert saved["learning_rate"] == study.trials[1].params["learning_rate"]
 
@@ -170,10 +301,10 @@ def test_eval_env_keeps_its_fixed_opponent_while_self_play_trains(tmp_path: Path
     from sb3_selfplay.callbacks import SelfPlayCallback
 
     model = _view_model(tmp_path)
-    eval_env = make_vec_env(ENV, n_envs=1, seed=1,
-                            env_kwargs={"max_steps": 5, "opponent": "zero"})
-    evaluation = EvalCallback(eval_env, eval_freq=64, n_eval_episodes=2, verbose=0,
-                              log_path=str(tmp_path / "eval"))
+    eval_env = make_vec_env(ENV, n_envs=1, seed=1, env_kwargs={"max_steps": 5, "opponent": "zero"})
+    evaluation = EvalCallback(
+        eval_env, eval_freq=64, n_eval_episodes=2, verbose=0, log_path=str(tmp_path / "eval")
+    )
     selfplay = SelfPlayCallback(str(tmp_path / "store"))
     model.learn(192, callback=[selfplay, evaluation])
     assert evaluation.evaluations_timesteps == [64, 128, 192]  # every evaluation returned
@@ -190,14 +321,46 @@ def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
     alpha starts at 0.5."""
     first = trained / "logs" / "ppo" / f"{FOLDER}_1" / f"{FOLDER}.zip"
     conf = trained / "anneal256.yml"
-    conf.write_text((ROOT / "zoo_configs" / "ppo.yml").read_text()
-                    .replace("anneal_timesteps: 1000000", "anneal_timesteps: 256"))
-    out = _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages",
-                "sb3_selfplay", "--conf-file", str(conf), "-f", "logs", "-n", "64",
-                "-i", str(first), "--seed", "1", "--verbose", "1",
-                "--hyperparams", "n_envs:1", "n_steps:64", "batch_size:64", *TINY_ENV], trained)
-    alphas = [float(line.split("|")[2]) for line in out.splitlines()
-              if line.strip().startswith("|") and line.split("|")[1].strip() == "alpha"]
+    conf.write_text(
+        (ROOT / "zoo_configs" / "ppo.yml")
+        .read_text()
+        .replace("anneal_timesteps: 1000000", "anneal_timesteps: 256")
+    )
+    out = _run(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--gym-packages",
+            "sb3_selfplay",
+            "--conf-file",
+            str(conf),
+            "-f",
+            "logs",
+            "-n",
+            "64",
+            "-i",
+            str(first),
+            "--seed",
+            "1",
+            "--verbose",
+            "1",
+            "--hyperparams",
+            "n_envs:1",
+            "n_steps:64",
+            "batch_size:64",
+            *TINY_ENV,
+        ],
+        trained,
+    )
+    alphas = [
+        float(line.split("|")[2])
+        for line in out.splitlines()
+        if line.strip().startswith("|") and line.split("|")[1].strip() == "alpha"
+    ]
     assert alphas, out[-3000:]
     assert alphas[0] == pytest.approx(0.5)  # not 1: the schedule went on from step 128
     assert (trained / "logs" / "ppo" / f"{FOLDER}_2" / "snapshots").is_dir()
