@@ -322,15 +322,7 @@ class OpponentSampler:
             except _BAD_FILE_ERRORS as exc:
                 # the store turns every problem of a file into a SnapshotError; the others are
                 # caught too because one bad file must never end a long run
-                self._bad.add(str(path))
-                message = (
-                    str(exc)
-                    if isinstance(exc, SnapshotError)
-                    else (f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}")
-                )
-                warnings.warn(
-                    f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=2
-                )
+                self._skip_unusable(path, exc)
                 continue
             self.last_opponent_name = opponent.name
             self.last_opponent_member = member
@@ -338,6 +330,18 @@ class OpponentSampler:
             self.last_opponent_timestep = opponent.info.timestep
             self.last_opponent_path = path
             return opponent
+
+    def _skip_unusable(self, path: Path, exc: BaseException) -> None:
+        """Never draw ``path`` again, with one warning naming it and the cause."""
+        self._bad.add(str(path))
+        message = (
+            str(exc)
+            if isinstance(exc, SnapshotError)
+            else f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        )
+        warnings.warn(
+            f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=4
+        )
 
     def _usable(self, path: str, role: str | None) -> bool:
         """Whether ``path`` may be drawn for a seat of ``role`` (as far as is known yet)."""
@@ -356,15 +360,7 @@ class OpponentSampler:
             try:
                 info: SnapshotInfo = read_info(path)
             except _BAD_FILE_ERRORS as exc:  # one bad file must never end a long run
-                self._bad.add(key)
-                message = (
-                    str(exc)
-                    if isinstance(exc, SnapshotError)
-                    else (f"snapshot {path}: {type(exc).__name__}: {' '.join(str(exc).split())}")
-                )
-                warnings.warn(
-                    f"OpponentSampler: skipping unusable snapshot {path}: {message}", stacklevel=3
-                )
+                self._skip_unusable(path, exc)
                 return False
             if self.game is not None and info.game is not None and info.game != self.game:
                 self._bad.add(key)

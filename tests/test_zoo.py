@@ -22,6 +22,23 @@ FOLDER = "sb3_selfplay-SumoAnts-v0"
 TINY_ENV = ["--env-kwargs", "max_steps:5", "--eval-env-kwargs", "max_steps:5", "opponent:'zero'"]
 
 
+#: rl-zoo3's train on our Sumo Ants with the generated hyperparameter file, logging to ./logs
+ZOO_TRAIN = [
+    "-m",
+    "rl_zoo3.train",
+    "--algo",
+    "ppo",
+    "--env",
+    ENV,
+    "--gym-packages",
+    "sb3_selfplay",
+    "--conf-file",
+    str(ROOT / "zoo_configs" / "ppo.yml"),
+    "-f",
+    "logs",
+]
+
+
 def _run(args: list[str], cwd: Path) -> str:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.run(
@@ -38,18 +55,7 @@ def trained(tmp_path_factory) -> Path:
     cwd = tmp_path_factory.mktemp("zoo")
     _run(
         [
-            "-m",
-            "rl_zoo3.train",
-            "--algo",
-            "ppo",
-            "--env",
-            ENV,
-            "--gym-packages",
-            "sb3_selfplay",
-            "--conf-file",
-            str(ROOT / "zoo_configs" / "ppo.yml"),
-            "-f",
-            "logs",
+            *ZOO_TRAIN,
             "-n",
             "128",
             "--eval-freq",
@@ -144,18 +150,7 @@ def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) ->
     storage = tmp_path / "study.log"
     _run(
         [
-            "-m",
-            "rl_zoo3.train",
-            "--algo",
-            "ppo",
-            "--env",
-            ENV,
-            "--gym-packages",
-            "sb3_selfplay",
-            "--conf-file",
-            str(ROOT / "zoo_configs" / "ppo.yml"),
-            "-f",
-            "logs",
+            *ZOO_TRAIN,
             "-n",
             "128",
             "-optimize",
