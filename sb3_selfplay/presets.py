@@ -53,8 +53,10 @@ _BY_ALGO: dict[str, dict[str, Any]] = {
     # 512 >= the 500-step episodes, so every rollout holds a whole episode for GAE
     "recurrentppo": {"n_steps": 512, "batch_size": 512, "n_epochs": 3},
 }
-#: timesteps over which alpha goes from 1 to 0 (and randomization from 0 to 1)
-_ANNEAL_TIMESTEPS = 1_000_000
+#: timesteps over which alpha goes from 1 to 0 (and randomization from 0 to 1). Measured
+#: (docs/benchmarks.md): over 1M, Run to Goal Ants lost its running once alpha reached 0 before
+#: any ant reached a goal (2% wins vs random after an hour); over 3M it won 25-28% vs random.
+_ANNEAL_TIMESTEPS = 3_000_000
 #: the paper anneals Kick and Defend twice as long (1000 iterations instead of 500)
 _ANNEAL_FACTOR = {"kick-and-defend": 2}
 #: delta of opponent sampling: the paper found 0 best for ants, 0.5 for humanoids (Tables 1-2)

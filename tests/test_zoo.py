@@ -319,7 +319,7 @@ def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
     conf.write_text(
         (ROOT / "zoo_configs" / "ppo.yml")
         .read_text()
-        .replace("anneal_timesteps: 1000000", "anneal_timesteps: 256")
+        .replace("anneal_timesteps: 3000000", "anneal_timesteps: 256")
     )
     out = _run(
         [

@@ -31,8 +31,8 @@ sb3_selfplay/SumoAnts-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/SumoHumans-v0:
@@ -56,8 +56,8 @@ sb3_selfplay/SumoHumans-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/RunToGoalAnts-v0:
@@ -81,8 +81,8 @@ sb3_selfplay/RunToGoalAnts-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/RunToGoalHumans-v0:
@@ -106,8 +106,8 @@ sb3_selfplay/RunToGoalHumans-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/YouShallNotPassRunner-v0:
@@ -130,8 +130,8 @@ sb3_selfplay/YouShallNotPassRunner-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/YouShallNotPassBlocker-v0:
@@ -154,8 +154,8 @@ sb3_selfplay/YouShallNotPassBlocker-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 1000000
-        curriculum_timesteps: 1000000
+        anneal_timesteps: 3000000
+        curriculum_timesteps: 3000000
         snapshot_every: 1
 
 sb3_selfplay/KickAndDefendKicker-v0:
@@ -178,8 +178,8 @@ sb3_selfplay/KickAndDefendKicker-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 2000000
-        curriculum_timesteps: 2000000
+        anneal_timesteps: 6000000
+        curriculum_timesteps: 6000000
         snapshot_every: 1
 
 sb3_selfplay/KickAndDefendKeeper-v0:
@@ -202,6 +202,6 @@ sb3_selfplay/KickAndDefendKeeper-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
-        anneal_timesteps: 2000000
-        curriculum_timesteps: 2000000
+        anneal_timesteps: 6000000
+        curriculum_timesteps: 6000000
         snapshot_every: 1
