@@ -33,7 +33,7 @@ import sb3_selfplay  # noqa: F401  (registers the envs)
 from sb3_selfplay.callbacks import SelfPlayCallback
 from sb3_selfplay.evaluate import play_match
 from sb3_selfplay.opponents import make_opponent
-from sb3_selfplay.presets import policy_kwargs, preset
+from sb3_selfplay.presets import algo_kwargs, preset
 from sb3_selfplay.store import SnapshotStore
 from sb3_selfplay.view import SelfPlayEnv
 
@@ -96,20 +96,7 @@ def main() -> None:
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=recipe["gamma"])
 
     # 2. The paper's MLP (2 x 128, separate policy and value nets) on PPO, with the preset.
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=recipe["n_steps"],
-        batch_size=recipe["batch_size"],
-        n_epochs=recipe["n_epochs"],
-        learning_rate=recipe["learning_rate"],
-        gamma=recipe["gamma"],
-        gae_lambda=recipe["gae_lambda"],
-        clip_range=recipe["clip_range"],
-        ent_coef=recipe["ent_coef"],
-        policy_kwargs=policy_kwargs("ppo", recipe["width"]),
-        seed=args.seed,
-    )
+    model = PPO("MlpPolicy", venv, **algo_kwargs(recipe, "ppo"), seed=args.seed)
 
     # 3. Self-play: a snapshot every rollout; a few minutes are far shorter than the preset's
     #    annealing (1M steps), so alpha and the randomization curriculum run over 40% of them.

@@ -25,6 +25,7 @@ __all__ = [
     "PAPER",
     "PRESET_KEYS",
     "ZOO_ALGOS",
+    "algo_kwargs",
     "policy_kwargs",
     "preset",
     "write_zoo_configs",
@@ -114,6 +115,39 @@ def policy_kwargs(algo: str, width: int = 128) -> dict[str, Any]:
     from .policies import lstm_policy_kwargs, mlp_policy_kwargs
 
     return mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+
+
+#: preset keys that are PPO / RecurrentPPO constructor arguments of the same name
+_ALGO_KEYS = (
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+)
+
+
+def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
+    """The PPO / RecurrentPPO constructor arguments of a preset, networks included.
+
+    :param values: a preset (see :func:`preset`), possibly with overrides
+    :param algo: ``"ppo"`` or ``"recurrentppo"``
+    :return: keyword arguments for ``PPO(policy, env, **kwargs)``
+    """
+    kwargs = {key: values[key] for key in _ALGO_KEYS}
+    kwargs.update(
+        n_steps=int(kwargs["n_steps"]),
+        batch_size=int(kwargs["batch_size"]),
+        n_epochs=int(kwargs["n_epochs"]),
+        learning_rate=float(kwargs["learning_rate"]),
+    )
+    kwargs["policy_kwargs"] = policy_kwargs(algo, int(values["width"]))
+    return kwargs
 
 
 # ----------------------------------------------------------------------- rl-zoo3 files

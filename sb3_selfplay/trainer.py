@@ -54,7 +54,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 
 from .callbacks import SelfPlayCallback
 from .envs import GAMES
-from .presets import ALGOS, PRESET_KEYS, policy_kwargs, preset
+from .presets import ALGOS, PRESET_KEYS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .store import SnapshotStore
 from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
@@ -229,22 +229,7 @@ class Member:
         )
         cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
         self.model = cls(
-            policy,
-            self.venv,
-            n_steps=int(hyperparams["n_steps"]),
-            batch_size=int(hyperparams["batch_size"]),
-            n_epochs=int(hyperparams["n_epochs"]),
-            learning_rate=float(hyperparams["learning_rate"]),
-            gamma=hyperparams["gamma"],
-            gae_lambda=hyperparams["gae_lambda"],
-            clip_range=hyperparams["clip_range"],
-            ent_coef=hyperparams["ent_coef"],
-            vf_coef=hyperparams["vf_coef"],
-            max_grad_norm=hyperparams["max_grad_norm"],
-            policy_kwargs=policy_kwargs(algo, int(hyperparams["width"])),
-            seed=seed,
-            device=device,
-            verbose=0,
+            policy, self.venv, **algo_kwargs(hyperparams, algo), seed=seed, device=device, verbose=0
         )
         outputs: list[KVWriter] = [JSONLinesOutput(run_dir / LOGS / self.name / "progress.jsonl")]
         if tensorboard_log:

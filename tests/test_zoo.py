@@ -22,21 +22,26 @@ FOLDER = "sb3_selfplay-SumoAnts-v0"
 TINY_ENV = ["--env-kwargs", "max_steps:5", "--eval-env-kwargs", "max_steps:5", "opponent:'zero'"]
 
 
-#: rl-zoo3's train on our Sumo Ants with the generated hyperparameter file, logging to ./logs
-ZOO_TRAIN = [
-    "-m",
-    "rl_zoo3.train",
-    "--algo",
-    "ppo",
-    "--env",
-    ENV,
-    "--gym-packages",
-    "sb3_selfplay",
-    "--conf-file",
-    str(ROOT / "zoo_configs" / "ppo.yml"),
-    "-f",
-    "logs",
-]
+def _zoo_train(conf: Path = ROOT / "zoo_configs" / "ppo.yml", folder: str = "logs") -> list[str]:
+    """rl-zoo3's train on our Sumo Ants with a hyperparameter file, logging to ``folder``."""
+    return [
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        ENV,
+        "--gym-packages",
+        "sb3_selfplay",
+        "--conf-file",
+        str(conf),
+        "-f",
+        folder,
+    ]
+
+
+#: the generated hyperparameter file, logging to ./logs
+ZOO_TRAIN = _zoo_train()
 
 
 def _run(args: list[str], cwd: Path) -> str:
@@ -200,18 +205,7 @@ def test_optimize_uses_the_selfplay_sampler_and_trial_folders(tmp_path: Path) ->
     # train with a stored trial's settings (rl-zoo3 skips --trial-id 0, so take trial 1)
     out = _run(
         [
-            "-m",
-            "rl_zoo3.train",
-            "--algo",
-            "ppo",
-            "--env",
-            ENV,
-            "--gym-packages",
-            "sb3_selfplay",
-            "--conf-file",
-            str(ROOT / "zoo_configs" / "ppo.yml"),
-            "-f",
-            "best",
+            *_zoo_train(folder="best"),
             "-n",
             "64",
             "--storage",
@@ -323,18 +317,7 @@ def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
     )
     out = _run(
         [
-            "-m",
-            "rl_zoo3.train",
-            "--algo",
-            "ppo",
-            "--env",
-            ENV,
-            "--gym-packages",
-            "sb3_selfplay",
-            "--conf-file",
-            str(conf),
-            "-f",
-            "logs",
+            *_zoo_train(conf),
             "-n",
             "64",
             "-i",
