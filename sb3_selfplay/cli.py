@@ -112,6 +112,17 @@ def _positive_float(value: str) -> float:
     return number
 
 
+def _log_std(value: str) -> float:
+    """Parse a log standard deviation in [-5, 2] (``--log-std-init``)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not -5.0 <= number <= 2.0:  # std from 0.007 to 7.4 of the unit action range
+        raise argparse.ArgumentTypeError(f"must be a number in [-5, 2], got {value}")
+    return number
+
+
 def _discount(value: str) -> float:
     """Parse a discount factor in (0, 1] (``--gamma``)."""
     try:
@@ -323,6 +334,7 @@ _PRESET_FLAGS = {
     "learning_rate": "learning_rate",
     "gamma": "gamma",
     "width": "width",
+    "log_std_init": "log_std_init",
     "delta": "delta",
     "anneal_timesteps": "anneal_timesteps",
     "curriculum_timesteps": "curriculum_timesteps",
@@ -729,6 +741,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preset_group.add_argument(
         "--width", type=_positive_int, default=None, help="hidden units (paper: 128)"
+    )
+    preset_group.add_argument(
+        "--log-std-init",
+        type=_log_std,
+        default=None,
+        help="initial log std of the Gaussian policy (SB3's default: 0)",
     )
     preset_group.add_argument(
         "--delta", type=_unit_float, default=None, help="opponent sampling threshold in [0, 1]"

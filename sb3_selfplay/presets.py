@@ -47,6 +47,8 @@ _COMMON: dict[str, Any] = {
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
     "width": 128,
+    # initial log std of the Gaussian policy; see docs/hyperparameters.md
+    "log_std_init": 0.0,
     "snapshot_every": 1,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
@@ -110,11 +112,20 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     return values
 
 
-def policy_kwargs(algo: str, width: int = 128) -> dict[str, Any]:
-    """The paper's networks (:mod:`sb3_selfplay.policies`) for ``algo`` at ``width`` units."""
+def policy_kwargs(algo: str, width: int = 128, log_std_init: float = 0.0) -> dict[str, Any]:
+    """The paper's networks (:mod:`sb3_selfplay.policies`) for ``algo`` at ``width`` units.
+
+    :param algo: ``"ppo"`` or ``"recurrentppo"``
+    :param width: hidden units (the LSTM's size for ``"recurrentppo"``)
+    :param log_std_init: initial log standard deviation of the Gaussian policy (SB3's default
+        is 0: a standard deviation of 1, the whole action range)
+    :return: ``policy_kwargs`` for SB3
+    """
     from .policies import lstm_policy_kwargs, mlp_policy_kwargs
 
-    return mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+    kwargs = mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+    kwargs["log_std_init"] = float(log_std_init)
+    return kwargs
 
 
 #: preset keys that are PPO / RecurrentPPO constructor arguments of the same name
@@ -146,7 +157,9 @@ def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
         n_epochs=int(kwargs["n_epochs"]),
         learning_rate=float(kwargs["learning_rate"]),
     )
-    kwargs["policy_kwargs"] = policy_kwargs(algo, int(values["width"]))
+    kwargs["policy_kwargs"] = policy_kwargs(
+        algo, int(values["width"]), float(values["log_std_init"])
+    )
     return kwargs
 
 
@@ -169,16 +182,17 @@ _ZOO_HEADER = """\
 def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     spec = ENV_IDS[env_id]
     width = values["width"]
+    log_std = float(values["log_std_init"])
     if algo == "ppo":
         kwargs = (
             f'"dict(net_arch=dict(pi=[{width}, {width}], vf=[{width}, {width}]), '
-            'activation_fn=nn.Tanh)"'
+            f'activation_fn=nn.Tanh, log_std_init={log_std})"'
         )
         policy = "MlpPolicy"
     else:
         kwargs = (
-            "\"__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
-            f'.lstm_policy_kwargs({width})"'
+            "\"dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
+            f'.lstm_policy_kwargs({width}), log_std_init={log_std})"'
         )
         policy = "MlpLstmPolicy"
     env_kwargs = [f"    delta: {values['delta']}"]

@@ -63,6 +63,8 @@ def _one_error_line(err: str, *needles: str) -> str:
         ("--gamma", "nan", "--gamma"),
         ("--gamma", "2", "--gamma"),
         ("--gamma", "0", "--gamma"),
+        ("--log-std-init", "nan", "--log-std-init"),
+        ("--log-std-init", "9", "--log-std-init"),
     ],
 )
 def test_bad_train_numbers_are_refused_first(tmp_path, capsys, no_training, option, value, needle):

@@ -194,6 +194,22 @@ def test_preset_follows_the_paper_where_it_can():
     assert all(preset(i)["curriculum_timesteps"] > 0 for i in ("SumoAnts-v0", "RunToGoalAnts-v0"))
 
 
+@pytest.mark.parametrize("algo", ["ppo", "recurrentppo"])
+def test_initial_policy_std_comes_from_the_preset(tmp_path, algo):
+    default = preset("SumoAnts-v0", algo)["log_std_init"]
+    chosen = default - 0.5
+    for value, run in ((None, "default"), (chosen, "chosen")):
+        hyperparams = {**TINY, "log_std_init": value}
+        if algo == "recurrentppo":
+            hyperparams.update(n_steps=32, batch_size=32)
+        with SelfPlayTrainer(
+            "SumoAnts-v0", tmp_path / run, algo=algo, hyperparams=hyperparams, max_steps=16
+        ) as trainer:
+            log_std = trainer.members[0].model.policy.log_std.detach().numpy()
+        expected = default if value is None else chosen
+        np.testing.assert_allclose(log_std, np.full(8, expected, dtype=np.float32))
+
+
 def test_zoo_configs_are_generated_from_the_preset():
     from sb3_selfplay.presets import zoo_config_text
 
