@@ -32,6 +32,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import default_zoo, machine_description, markdown_table, today  # noqa: E402
+from sb3_selfplay.envs import GAMES  # noqa: E402
 
 import sb3_selfplay  # noqa: E402,F401
 from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
@@ -63,6 +64,12 @@ def _rss_mb() -> tuple[float, float]:
     return current, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def _player(row: dict[str, Any]) -> str | dict[int, str]:
+    """A checkpoint as a player: one file, or a file per seat (``seats="separate"``)."""
+    player = row["player"]
+    return player if isinstance(player, str) else {int(k): v for k, v in player.items()}
+
+
 def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     """Train for ``args.minutes``; save ``args.checkpoints`` evenly spaced copies."""
     overrides = json.loads(args.hyperparams) if args.hyperparams else {}
@@ -75,28 +82,40 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
         seed=args.seed,
         progress_bar=False,
     )
-    member = trainer.members[0]
+    game = GAMES[trainer.game][0]
+    # the first member of each seat (pool 1: the learner, or one policy per seat)
+    seated = {}
+    for member in trainer.members:
+        seat = "shared" if member.role is None else game.roles.index(member.role)
+        seated.setdefault(seat, member)
     bench = SnapshotStore(out / "checkpoints")
     rows: list[dict[str, Any]] = []
     budget = args.minutes * 60.0
     start = time.perf_counter()
 
     def keep(k: int) -> None:
-        info = bench.save_model(member.model, name="learner", **member.tags())
+        files = {
+            seat: str(bench.save_model(m.model, name=m.name, **m.tags()).path)
+            for seat, m in seated.items()
+        }
         current, peak = _rss_mb()
+        steps = [m.num_timesteps for m in seated.values()]
         rows.append(
             {
                 "checkpoint": k,
-                "timesteps": member.num_timesteps,
+                "timesteps": int(sum(steps)),
+                "timesteps_per_policy": steps,
                 "wall_s": round(time.perf_counter() - start, 1),
-                "path": str(info.path),
-                "snapshot_versions": len(trainer.store.versions(member.name)),
+                "player": files.get("shared", files),
+                "snapshot_versions": sum(
+                    len(trainer.store.versions(m.name)) for m in seated.values()
+                ),
                 "rss_mb": round(current, 1),
                 "peak_rss_mb": round(peak, 1),
             }
         )
         print(
-            f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {member.num_timesteps} steps, "
+            f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {sum(steps)} steps, "
             f"rss {current:.0f} MB",
             flush=True,
         )
@@ -107,8 +126,8 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     for k in range(1, args.checkpoints + 1):
         deadline = budget * k / args.checkpoints
         while time.perf_counter() - start < deadline:
-            target = member.num_timesteps + chunk * member.rollout_size
-            trainer.learn(target)
+            done = min(m.num_timesteps for m in trainer.members)
+            trainer.learn(done + chunk * trainer.members[0].rollout_size)
         keep(k)
     trainer.close()
     return rows
@@ -134,14 +153,15 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     have_released = bool(released) and all(p.is_file() for p in released.values())
     half = max(1, args.games // 2)
     for row in rows:
-        path = row["path"]
+        path = _player(row)
         row["zero"] = _result(play_match(game, path, "zero", n_games=args.games, seed=1000))
         row["random"] = _result(play_match(game, path, "random", n_games=args.games, seed=2000))
         if have_released:  # the released agents are seat-specific: the learner takes the other
             total = MatchResult()
             for seat in (0, 1):
                 ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
-                part = play_match(game, path, ref, n_games=half, seat_a=seat, seed=3000 + seat)
+                learner = path if isinstance(path, str) else path[seat]
+                part = play_match(game, learner, ref, n_games=half, seat_a=seat, seed=3000 + seat)
                 total.wins += part.wins
                 total.draws += part.draws
                 total.losses += part.losses
@@ -152,7 +172,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
             + (f", released {row['released']['win_rate']:.0%}" if have_released else ""),
             flush=True,
         )
-    players = {f"c{row['checkpoint']}": row["path"] for row in rows}
+    players = {f"c{row['checkpoint']}": _player(row) for row in rows}
     cross = cross_play(game, players, n_games=args.elo_games, seed=4000)
     ratings = cross.ratings()
     for row in rows:

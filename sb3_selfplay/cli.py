@@ -339,6 +339,7 @@ _PRESET_FLAGS = {
     "anneal_timesteps": "anneal_timesteps",
     "curriculum_timesteps": "curriculum_timesteps",
     "snapshot_every": "snapshot_every",
+    "seats": "seats",
 }
 
 
@@ -763,6 +764,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="raise world randomization from 0 to 1 over this many "
         "timesteps (0: full randomization throughout)",
+    )
+    preset_group.add_argument(
+        "--seats",
+        choices=("shared", "separate"),
+        default=None,
+        help="symmetric games: one policy for both seats (shared) or one per seat (separate; "
+        "the preset's choice for Run to Goal)",
     )
     preset_group.add_argument(
         "--snapshot-every",

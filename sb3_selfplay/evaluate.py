@@ -87,6 +87,15 @@ def _progress_bar(iterable: Iterable[Any], desc: str, total: int | None = None) 
         return tqdm(iterable, desc=desc, total=total)
 
 
+def _for_seat(player: Any, seat: int, what: str) -> Any:
+    """The player of ``seat``: itself, or its entry when it is a mapping seat -> player."""
+    if not isinstance(player, Mapping):
+        return player
+    if seat not in player:
+        raise ValueError(f"{what} has players for seats {sorted(player)}, none for seat {seat}")
+    return player[seat]
+
+
 def play_match(
     game: str | TwoPlayerGame,
     player_a: Any,
@@ -101,8 +110,10 @@ def play_match(
     """Play ``n_games`` between two players and count outcomes from A's side.
 
     :param game: game name or a built game.
-    :param player_a: first player.
-    :param player_b: second player.
+    :param player_a: first player: anything :func:`~sb3_selfplay.opponents.make_opponent`
+        takes, or a mapping seat -> such a player for a pair of seat-specific policies (the
+        released Run to Goal agents, a run trained with ``seats="separate"``).
+    :param player_b: second player (the same kinds).
     :param n_games: number of games.
     :param seat_a: A's seat: 0, 1, or ``"alternate"`` (symmetric games only; asymmetric games
         need an explicit seat, e.g. 0 for the kicker).
@@ -124,14 +135,14 @@ def play_match(
     players: dict[int, tuple[Any, Any]] = {}
     for s in set(seats_of_a):
         a = make_opponent(
-            player_a,
+            _for_seat(player_a, s, "player_a"),
             env.observation_spaces[s],
             env.action_spaces[s],
             deterministic=deterministic,
             seed=seed,
         )
         b = make_opponent(
-            player_b,
+            _for_seat(player_b, 1 - s, "player_b"),
             env.observation_spaces[1 - s],
             env.action_spaces[1 - s],
             deterministic=deterministic,

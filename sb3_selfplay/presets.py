@@ -24,6 +24,7 @@ __all__ = [
     "ALGOS",
     "PAPER",
     "PRESET_KEYS",
+    "SEATS",
     "ZOO_ALGOS",
     "algo_kwargs",
     "policy_kwargs",
@@ -48,7 +49,7 @@ _COMMON: dict[str, Any] = {
     "max_grad_norm": 0.5,
     "width": 128,
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
-    "log_std_init": 0.0,
+    "log_std_init": -1.0,
     "snapshot_every": 1,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
@@ -64,10 +65,20 @@ _ANNEAL_TIMESTEPS = 3_000_000
 _ANNEAL_FACTOR = {"kick-and-defend": 2}
 #: delta of opponent sampling: the paper found 0 best for ants, 0.5 for humanoids (Tables 1-2)
 _DELTA = {"ant": 0.0, "humanoid": 0.5}
+#: who plays the two seats of a symmetric game: "shared" (one policy, a random seat every
+#: episode) or "separate" (one policy per seat, as the paper's released Run to Goal agents).
+#: Measured (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its
+#: goal several times faster per sample than one drawing its seat, which must learn both
+#: directions. Sumo's seats are alike (the ring is round), and its released agent is one file.
+_SEATS = {"run-to-goal-ants": "separate", "run-to-goal-humans": "separate"}
+#: values of the ``seats`` key
+SEATS = ("shared", "separate")
 
 #: every key :func:`preset` returns
 PRESET_KEYS = tuple(
-    sorted({*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps"})
+    sorted(
+        {*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps", "seats"}
+    )
 )
 
 #: the paper's values, for the table in docs/hyperparameters.md
@@ -109,6 +120,7 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     anneal = _ANNEAL_TIMESTEPS * _ANNEAL_FACTOR.get(game, 1)
     values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
+    values["seats"] = _SEATS.get(game, "shared")
     return values
 
 

@@ -53,8 +53,8 @@ from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 from .callbacks import SelfPlayCallback
-from .envs import GAMES
-from .presets import ALGOS, PRESET_KEYS, algo_kwargs, preset
+from .envs import GAMES, SYMMETRIC_ROLES
+from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .store import SnapshotStore
 from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
@@ -110,18 +110,32 @@ def _short_id(env_id: str) -> str:
     return short
 
 
-def member_specs(env_id: str, pool: int) -> list[MemberSpec]:
+def member_specs(env_id: str, pool: int, seats: str = "shared") -> list[MemberSpec]:
     """The members of a run: ``pool`` per role, each with the members it plays against.
 
     :param env_id: a registered id; for an asymmetric game either role's id
     :param pool: members per role (the paper used 3)
+    :param seats: in a symmetric game, ``"shared"``: members ``m0..`` play either seat and
+        everyone plays everyone, itself included; ``"separate"``: ``pool`` members per seat
+        (``agent0-0..``, ``agent1-0..``; the seats' roles), each playing the other seat's
+        members, as the two roles of an asymmetric game
     :return: the members, in training order
     """
     if isinstance(pool, bool) or int(pool) != pool or int(pool) < 1:
         raise TrainerError(f"pool must be an integer >= 1 (members per role), got {pool!r}")
+    if seats not in SEATS:
+        raise TrainerError(f"seats must be one of {list(SEATS)}, got {seats!r}")
     pool = int(pool)
     game = ENV_IDS[_short_id(env_id)].game
     roles = [(short, spec.role) for short, spec in ENV_IDS.items() if spec.game == game]
+    if len(roles) == 1 and seats == "separate":
+        short = roles[0][0]
+        by_seat = {role: tuple(f"{role}-{i}" for i in range(pool)) for role in SYMMETRIC_ROLES}
+        return [
+            MemberSpec(name, _NAMESPACE + short, role, by_seat[other])
+            for role, other in zip(SYMMETRIC_ROLES, SYMMETRIC_ROLES[::-1], strict=True)
+            for name in by_seat[role]
+        ]
     if len(roles) == 1:  # symmetric: everyone plays everyone, itself included
         names = tuple(f"m{i}" for i in range(pool))
         return [MemberSpec(name, _NAMESPACE + roles[0][0], None, names) for name in names]
@@ -212,6 +226,8 @@ class Member:
         }
         if spec.role is None:
             env_kwargs["seat"] = "random"  # every snapshot must be able to play either seat
+        else:  # a seat of a symmetric game is chosen by its role; asymmetric ids carry theirs
+            env_kwargs["role"] = spec.role
         vec_cls = SubprocVecEnv if hyperparams["vec_env"] == "subproc" else DummyVecEnv
         # a raising env writes its cause here, so a dead SubprocVecEnv worker is named
         self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
@@ -403,6 +419,11 @@ class Member:
 
 
 # ------------------------------------------------------------------------------ trainer
+def _seats(config: dict[str, Any]) -> str:
+    """How a run's symmetric seats are played (runs made before the key existed: shared)."""
+    return str(config["hyperparams"].get("seats", "shared"))
+
+
 def _resolve_hyperparams(
     env_id: str, algo: str, overrides: dict[str, Any] | None
 ) -> dict[str, Any]:
@@ -412,6 +433,8 @@ def _resolve_hyperparams(
             raise TrainerError(f"unknown hyperparameter {key!r}; known: {', '.join(PRESET_KEYS)}")
         if value is not None:
             values[key] = value
+    if values["seats"] not in SEATS:
+        raise TrainerError(f"seats must be one of {list(SEATS)}, got {values['seats']!r}")
     if values["vec_env"] not in ("dummy", "subproc"):
         raise TrainerError(f"vec_env must be 'dummy' or 'subproc', got {values['vec_env']!r}")
     rollout = int(values["n_steps"]) * int(values["n_envs"])
@@ -490,7 +513,7 @@ class SelfPlayTrainer:
         self.config = config
         self.algo = config["algo"]
         self.hyperparams = config["hyperparams"]
-        self.specs = member_specs(self.env_id, config["pool"])
+        self.specs = member_specs(self.env_id, config["pool"], _seats(config))
         wanted = [spec.name for spec in self.specs] if members is None else list(members)
         unknown = sorted(set(wanted) - {spec.name for spec in self.specs})
         if unknown:
@@ -709,7 +732,8 @@ def prepare_run(
         return found
     if resume:
         raise TrainerError(f"--resume: no checkpoint in {run_dir} (no {RUN_FILE})")
-    member_specs(env_id, pool)  # validates pool
+    resolved = _resolve_hyperparams(env_id, algo, hyperparams)
+    member_specs(env_id, pool, resolved["seats"])  # validates pool and seats
     config = {
         "format": RUN_FORMAT,
         "env_id": env_id,
@@ -718,7 +742,7 @@ def prepare_run(
         "pool": int(pool),
         "seed": int(seed),
         "max_steps": max_steps,
-        "hyperparams": _resolve_hyperparams(env_id, algo, hyperparams),
+        "hyperparams": resolved,
         "created": time.time(),
     }
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -845,7 +869,7 @@ def train_in_workers(
         kwargs.get("max_steps"),
         resume,
     )
-    specs = member_specs(env_id, config["pool"])
+    specs = member_specs(env_id, config["pool"], _seats(config))
     if resume and not any((run_dir / CHECKPOINTS / s.name / "state.json").is_file() for s in specs):
         raise TrainerError(f"--resume: no checkpoint in {run_dir / CHECKPOINTS}")
     if not 1 <= int(workers) <= len(specs):

@@ -144,6 +144,16 @@ def test_outcomes_are_counted_from_a_seat(seat_a, expected, seats):
     assert b.seats() == [1 - s for s in seats]
 
 
+def test_a_seat_specific_pair_plays_each_seat_with_its_own_policy():
+    first, second, other = ScriptedPlayer("a0"), ScriptedPlayer("a1"), ScriptedPlayer("b")
+    result = play_match(SeatZeroWins(decide_at=3), {0: first, 1: second}, other, n_games=4)
+    assert (result.wins, result.losses) == (2, 2)  # a wins from seat 0, loses from seat 1
+    assert first.seats() == [0, 0] and second.seats() == [1, 1]
+    assert other.seats() == [1, 0, 1, 0]
+    with pytest.raises(ValueError, match="none for seat 1"):
+        play_match(SeatZeroWins(), {0: first}, other, n_games=2)
+
+
 def test_play_match_is_reproducible_with_random_players():
     kwargs = dict(n_games=2, seed=3, game_kwargs={"max_steps": 30})
     first = play_match("sumo-ants", "random", "random", **kwargs)

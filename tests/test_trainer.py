@@ -91,6 +91,39 @@ def _opponents_seen(trainer: SelfPlayTrainer) -> dict[str, set[str]]:
     return {m.name: set(m.callback.outcomes.opponents) for m in trainer.members}
 
 
+def test_members_per_seat_when_seats_are_separate():
+    specs = member_specs("sb3_selfplay/RunToGoalAnts-v0", 2, seats="separate")
+    assert [(s.name, s.role, s.opponents) for s in specs] == [
+        ("agent0-0", "agent0", ("agent1-0", "agent1-1")),
+        ("agent0-1", "agent0", ("agent1-0", "agent1-1")),
+        ("agent1-0", "agent1", ("agent0-0", "agent0-1")),
+        ("agent1-1", "agent1", ("agent0-0", "agent0-1")),
+    ]
+    assert [s.name for s in member_specs("SumoAnts-v0", 2)] == ["m0", "m1"]
+    with pytest.raises(TrainerError, match="seats must be one of"):
+        member_specs("SumoAnts-v0", 1, seats="both")
+    assert preset("RunToGoalAnts-v0")["seats"] == "separate"
+    assert preset("SumoAnts-v0")["seats"] == "shared"
+
+
+def test_separate_seats_train_one_policy_per_seat_against_the_other(tmp_path):
+    with SelfPlayTrainer(
+        "RunToGoalAnts-v0", tmp_path / "run", hyperparams=TINY, max_steps=16
+    ) as trainer:
+        trainer.learn(64 * 4)
+        envs = {m.name: m.venv.get_attr("seat") for m in trainer.members}
+        seen = _opponents_seen(trainer)
+        store = trainer.store
+        roles = {
+            name: {load_snapshot(store.path(name, v)).info.role for v in store.versions(name)}
+            for name in store.names()
+        }
+    assert envs == {"agent0-0": [0, 0], "agent1-0": [1, 1]}  # TINY: 2 envs per member
+    assert roles == {"agent0-0": {"agent0"}, "agent1-0": {"agent1"}}
+    assert seen["agent0-0"] and all(o.startswith("agent1-0/") for o in seen["agent0-0"])
+    assert seen["agent1-0"] and all(o.startswith("agent0-0/") for o in seen["agent1-0"])
+
+
 def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
     with SelfPlayTrainer(
         "SumoAnts-v0", tmp_path / "run", pool=2, hyperparams=TINY, max_steps=16

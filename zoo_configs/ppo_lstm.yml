@@ -28,7 +28,7 @@ sb3_selfplay/SumoAnts-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -53,7 +53,7 @@ sb3_selfplay/SumoHumans-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -78,7 +78,7 @@ sb3_selfplay/RunToGoalAnts-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -103,7 +103,7 @@ sb3_selfplay/RunToGoalHumans-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -127,7 +127,7 @@ sb3_selfplay/YouShallNotPassRunner-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -151,7 +151,7 @@ sb3_selfplay/YouShallNotPassBlocker-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -175,7 +175,7 @@ sb3_selfplay/KickAndDefendKicker-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 6000000
@@ -199,7 +199,7 @@ sb3_selfplay/KickAndDefendKeeper-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=0.0)"
+  policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 6000000
