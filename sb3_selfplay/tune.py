@@ -448,10 +448,13 @@ class SelfPlayObjective:
 
         return int(preset(self.config.env_id, self.config.algo)["n_envs"])
 
-    def evaluate(self, snapshot: str | Path) -> tuple[float, dict[str, float]]:
+    def evaluate(
+        self, snapshot: str | Path | dict[int, str | Path]
+    ) -> tuple[float, dict[str, float]]:
         """Win rate of a snapshot against every panel player.
 
-        :param snapshot: the learner's snapshot file.
+        :param snapshot: the learner's snapshot file, or a file per seat (a run whose
+            symmetric seats are trained separately).
         :return: mean win rate over the panel and the win rate against each player.
         """
         from .evaluate import play_match
@@ -459,9 +462,14 @@ class SelfPlayObjective:
         game_kwargs = {} if self.config.max_steps is None else {"max_steps": self.config.max_steps}
         rates: dict[str, float] = {}
         for name, player in self.panel.items():
+            learner = (
+                {seat: str(path) for seat, path in snapshot.items()}
+                if isinstance(snapshot, dict)
+                else str(snapshot)
+            )
             result = play_match(
                 self.config.game,
-                str(snapshot),
+                learner,
                 player,
                 n_games=self.config.games,
                 seat_a=self.seat,
@@ -471,14 +479,36 @@ class SelfPlayObjective:
             rates[name] = result.win_rate
         return sum(rates.values()) / len(rates), rates
 
-    def _scored_members(self, trainer: Any) -> list[Any]:
-        members = [m for m in trainer.members if m.role == self.config.role]
-        return members or list(trainer.members)
+    def _seats_trained(self) -> int:
+        """Roles the trainer trains: 2 in asymmetric games and with separate seats."""
+        from .presets import preset
+
+        if self.config.role is not None:
+            return 2
+        return 2 if preset(self.config.env_id, self.config.algo)["seats"] == "separate" else 1
+
+    def _scored_players(self, trainer: Any) -> list[tuple[str, Any]]:
+        """(name, snapshot or seat -> snapshot) of what is scored: the members of the
+        learner's role, or the pairs of seat policies of a run with separate seats."""
+        from .envs import SYMMETRIC_ROLES
+
+        members = list(trainer.members)
+        for member in members:
+            if member.latest_snapshot is None:
+                raise RuntimeError(f"member {member.name} has no snapshot to evaluate")
+        if self.config.role is None and any(m.role in SYMMETRIC_ROLES for m in members):
+            by_seat = [[m for m in members if m.role == role] for role in SYMMETRIC_ROLES]
+            return [
+                (f"{a.name}+{b.name}", {0: a.latest_snapshot, 1: b.latest_snapshot})
+                for a, b in zip(*by_seat, strict=True)
+            ]
+        scored = [m for m in members if m.role == self.config.role] or members
+        return [(m.name, m.latest_snapshot) for m in scored]
 
     def __call__(self, trial: optuna.Trial) -> float:
         config = self.config
-        # asymmetric games train both roles: the budget is shared by 2 * pool members
-        budget = config.budget // (1 if config.role is None else 2)
+        # two roles (asymmetric games, separate seats): the budget is shared by 2 * pool members
+        budget = config.budget // self._seats_trained()
         params = sample_params(trial, budget, self.n_envs, config.max_pool)
         per_member = max(budget // params.pool, 1)
         trial_dir = config.run_dir / f"trial_{trial.number:04d}"
@@ -518,14 +548,12 @@ class SelfPlayObjective:
                 trainer.learn(step)
                 rates: list[float] = []
                 detail: dict[str, float] = {}
-                scored = self._scored_members(trainer)
-                for member in scored:
-                    if member.latest_snapshot is None:
-                        raise RuntimeError(
-                            f"trial {trial.number}: member {member.name} has "
-                            "no snapshot to evaluate"
-                        )
-                    rate, per_player = self.evaluate(member.latest_snapshot)
+                try:
+                    scored = self._scored_players(trainer)
+                except RuntimeError as exc:
+                    raise RuntimeError(f"trial {trial.number}: {exc}") from None
+                for _, player in scored:
+                    rate, per_player = self.evaluate(player)
                     rates.append(rate)
                     for name, r in per_player.items():
                         detail[name] = detail.get(name, 0.0) + r / len(scored)

@@ -362,3 +362,26 @@ def test_a_failing_trial_is_recorded_and_the_study_goes_on(tmp_path: Path) -> No
     lines: list[str] = []
     tune.summarize(study, tmp_path, print_fn=lines.append)
     assert "2 trials (2 fail)" in lines[0]
+
+
+def test_separate_seats_are_scored_as_pairs(tmp_path: Path) -> None:
+    """Run to Goal trains one policy per seat: a trial scores agent0-i and agent1-i together,
+    each in its own seat, and its budget is shared by both."""
+    from sb3_selfplay.trainer import SelfPlayTrainer
+
+    config = tune.TuneConfig("sb3_selfplay/RunToGoalAnts-v0", tmp_path, budget=128, games=2)
+    objective = tune.SelfPlayObjective(config)
+    assert objective._seats_trained() == 2
+    hyperparams = dict(n_envs=1, n_steps=32, batch_size=32, n_epochs=1)
+    with SelfPlayTrainer(
+        config.env_id, tmp_path / "run", hyperparams=hyperparams, max_steps=8
+    ) as trainer:
+        trainer.learn(32)
+        ((name, player),) = objective._scored_players(trainer)
+        assert name == "agent0-0+agent1-0"
+        assert {seat: Path(path).parent.name for seat, path in player.items()} == {
+            0: "agent0-0",
+            1: "agent1-0",
+        }
+        rate, rates = objective.evaluate(player)
+    assert 0.0 <= rate <= 1.0 and set(rates) == {"zero", "random"}
