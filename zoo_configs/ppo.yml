@@ -5,7 +5,9 @@
 #       --gym-packages sb3_selfplay --conf-file zoo_configs/ppo.yml
 # SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
 # -optimize trial its own) and points the envs at that store. Symmetric games
-# train with seat "random" so each snapshot can play either seat. An asymmetric id trains one
+# train with seat "random" so each snapshot can play either seat (rl-zoo3 trains one model, so
+# Run to Goal plays both seats here; `sb3-selfplay train` trains one policy per seat, the
+# preset's `seats: separate`). An asymmetric id trains one
 # role; its snapshots never play the other role, so it faces the initial opponent unless
 # opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
 # docs/hyperparameters.md compares every value with the paper's.
