@@ -20,10 +20,12 @@ import torch
 from gymnasium import spaces
 
 from sb3_selfplay import store as _store
-from sb3_selfplay.numpy_policy import NumpyActor, extract_actor
+from sb3_selfplay.numpy_policy import NumpyActor
 from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, SnapshotInfo
 
 __all__ = [
+    "DEFAULT_CACHE_BYTES",
+    "ENTRY_OVERHEAD_BYTES",
     "OPPONENT_KINDS",
     "FrozenPolicy",
     "NonFiniteActionError",
@@ -181,7 +183,6 @@ class FrozenPolicy:
         self, snapshot: Snapshot, deterministic: bool = False, name: str | None = None
     ) -> None:
         self.snapshot = snapshot
-        self.policy = snapshot.policy
         self.deterministic = bool(deterministic)
         self.name = name or snapshot.info.id
         # read on every call: plain attributes, not properties of the snapshot
@@ -207,17 +208,24 @@ class FrozenPolicy:
         """The snapshot's header: ``name``, ``version``, ``timestep``, spaces, ``path``..."""
         return self.snapshot.info
 
+    @property
+    def policy(self) -> Any:
+        """The snapshot's SB3 policy (built on first access when the snapshot was loaded
+        without it; the numpy path never needs it)."""
+        return self.snapshot.policy
+
     def reset(self) -> None:
         """Zero the LSTM state (and resample gSDE noise) for a new episode."""
         if self._lean is not None:
             if self.recurrent:
                 self._state = self._lean.actor.initial_state()
             return
+        policy = self.snapshot.policy
         if self.recurrent:
-            shape = self.policy.lstm_hidden_state_shape
+            shape = policy.lstm_hidden_state_shape
             self._state = (torch.zeros(shape), torch.zeros(shape))
-        if self.policy.use_sde:
-            self.policy.reset_noise(1)
+        if policy.use_sde:
+            policy.reset_noise(1)
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         """Normalize a raw observation with the snapshot's own statistics.
@@ -266,15 +274,16 @@ class FrozenPolicy:
             action = np.maximum(action, lean.low)  # np.clip(action, low, high) as SB3 does
             np.minimum(action, lean.high, out=action)
             return action.reshape(lean.shape)
-        obs_tensor, _ = self.policy.obs_to_tensor(self.normalize(observation))
+        policy = self.snapshot.policy
+        obs_tensor, _ = policy.obs_to_tensor(self.normalize(observation))
         try:
             with torch.no_grad():
                 if self.recurrent:
-                    distribution, self._state = self.policy.get_distribution(
+                    distribution, self._state = policy.get_distribution(
                         obs_tensor, self._state, self._episode_starts
                     )
                 else:
-                    distribution = self.policy.get_distribution(obs_tensor)
+                    distribution = policy.get_distribution(obs_tensor)
                 actions = distribution.get_actions(deterministic=self.deterministic)
         except ValueError as exc:  # torch's argument check refuses NaN distribution parameters
             raise NonFiniteActionError(
@@ -284,8 +293,8 @@ class FrozenPolicy:
         if not np.isfinite(action).all():
             raise NonFiniteActionError(f"FrozenPolicy {self.name}: non-finite action {action[0]}")
         if isinstance(self.action_space, spaces.Box):
-            if self.policy.squash_output:
-                action = self.policy.unscale_action(action)
+            if policy.squash_output:
+                action = policy.unscale_action(action)
             else:
                 action = np.clip(action, self.action_space.low, self.action_space.high)
         return action[0]
@@ -304,16 +313,18 @@ class _LeanForward:
     shape: tuple[int, ...]
 
 
-_LEAN: weakref.WeakKeyDictionary[torch.nn.Module, _LeanForward | None] = weakref.WeakKeyDictionary()
+_LEAN: weakref.WeakKeyDictionary[Snapshot, _LeanForward | None] = weakref.WeakKeyDictionary()
 
 
 def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
-    """The numpy forward of a snapshot's actor (cached per loaded policy), or ``None`` when
-    the policy is of a kind :func:`~sb3_selfplay.numpy_policy.extract_actor` does not cover."""
-    policy = snapshot.policy
-    if policy in _LEAN:
-        return _LEAN[policy]
-    actor = extract_actor(policy)
+    """The numpy forward of a snapshot's actor (cached per loaded snapshot), or ``None`` when
+    the policy is of a kind :func:`~sb3_selfplay.numpy_policy.extract_actor` does not cover.
+
+    A snapshot :func:`~sb3_selfplay.store.load_snapshot` loaded without its torch policy
+    brings its actor; the torch policy is not built."""
+    if snapshot in _LEAN:
+        return _LEAN[snapshot]
+    actor = snapshot.actor
     lean = None
     space = snapshot.info.action_space
     if actor is not None and isinstance(space, spaces.Box):
@@ -327,42 +338,80 @@ def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
             high=space.high,
             shape=tuple(space.shape),
         )
-    _LEAN[policy] = lean
+    _LEAN[snapshot] = lean
     return lean
 
 
+DEFAULT_CACHE_BYTES = 256 * 1024 * 1024
+"""The default memory budget of an :class:`OpponentCache`: 256 MiB. The paper's policies load
+without their torch modules into entries of about 0.3 MB (SumoAnts MLP), 0.55 MB (SumoHumans
+MLP) and 1.5 MB (SumoHumans LSTM), so one budget holds about 900, 480 or 170 versions."""
+
+_RECOUNT_EVERY = 64
+"""Misses between two recounts of every cached entry's size."""
+
+ENTRY_OVERHEAD_BYTES = 32 * 1024
+"""Bytes counted per cache entry on top of :attr:`~sb3_selfplay.store.Snapshot.nbytes`: the
+Python objects around the arrays (header, spaces, layer lists), measured at 15-40 KB."""
+
+
 class OpponentCache:
-    """Bounded LRU of loaded snapshots, keyed by file path and modification time.
+    """Bounded LRU of loaded snapshots, keyed by file path, modification time and size.
 
     ``get`` returns a fresh :class:`FrozenPolicy` (fresh recurrent state) around a shared
-    loaded policy, so the same file is read and rebuilt once while it stays in the cache.
+    loaded snapshot, so the same file is read once while it stays in the cache.
 
-    :param max_size: how many loaded snapshots to keep
+    The cache is bounded by memory: the least recently used entries are dropped while the
+    entries' bytes (:attr:`~sb3_selfplay.store.Snapshot.nbytes` plus
+    :data:`ENTRY_OVERHEAD_BYTES` each) exceed ``max_bytes``, and, when ``max_size`` is given,
+    while there are more than ``max_size`` of them. The newest entry is always kept, so a
+    snapshot bigger than the whole budget is still served (and cached alone). Snapshots of the
+    kinds the numpy path covers are held without their torch policy, unless someone asked for
+    it (:attr:`~sb3_selfplay.store.Snapshot.policy`), which then counts too: at the entry's
+    next use, or at the latest at the next full recount (every 64 misses).
+
+    :param max_size: at most this many loaded snapshots; ``None``: bounded by bytes only
     :param observation_space: if given, every snapshot's observation space must match
     :param action_space: if given, every snapshot's action space must match
+    :param max_bytes: memory budget of the entries (default :data:`DEFAULT_CACHE_BYTES`);
+        ``None``: bounded by ``max_size`` only
     """
 
     def __init__(
         self,
-        max_size: int = 16,
+        max_size: int | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
+        *,
+        max_bytes: int | None = DEFAULT_CACHE_BYTES,
     ) -> None:
-        if int(max_size) < 1:
-            raise ValueError(f"OpponentCache: max_size must be >= 1, got {max_size}")
-        self.max_size = int(max_size)
+        self.max_size = _optional_bound(max_size, "max_size")
+        self.max_bytes = _optional_bound(max_bytes, "max_bytes")
+        if self.max_size is None and self.max_bytes is None:
+            raise ValueError("OpponentCache: give max_size, max_bytes or both")
         self.observation_space = observation_space
         self.action_space = action_space
         self._entries: OrderedDict[tuple[str, int, int], Snapshot] = OrderedDict()
+        self._sizes: dict[tuple[str, int, int], int] = {}
+        self._total = 0
+        self._misses = 0
         self.loads = 0
         self.hits = 0
 
     def __len__(self) -> int:
         return len(self._entries)
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes the cached entries count for now (see the class description)."""
+        self._recount()
+        return self._total
+
     def clear(self) -> None:
         """Drop every cached snapshot."""
         self._entries.clear()
+        self._sizes.clear()
+        self._total = 0
 
     def snapshot(self, path: str | os.PathLike[str]) -> Snapshot:
         """The loaded snapshot at ``path``, from the cache when it is unchanged on disk.
@@ -381,9 +430,11 @@ class OpponentCache:
         if snapshot is not None:
             self._entries.move_to_end(key)
             self.hits += 1
+            self._resize(key, snapshot)
             return snapshot
-        # One torch thread for the rebuild: in SubprocVecEnv workers, several processes on
-        # few cores each running torch's thread pool slow the whole machine down.
+        # One torch thread for the load (and any torch build): in SubprocVecEnv workers,
+        # several processes on few cores each running torch's thread pool slow the whole
+        # machine down.
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
@@ -396,9 +447,35 @@ class OpponentCache:
             torch.set_num_threads(threads)
         self.loads += 1
         self._entries[key] = snapshot
-        while len(self._entries) > self.max_size:
-            self._entries.popitem(last=False)
+        self._sizes[key] = 0
+        self._resize(key, snapshot)
+        self._misses += 1
+        if self._misses % _RECOUNT_EVERY == 0:
+            self._recount()
+        self._evict()
         return snapshot
+
+    def _resize(self, key: tuple[str, int, int], snapshot: Snapshot) -> None:
+        """Count an entry at its current size (it grows when its torch policy is built)."""
+        size = _entry_bytes(snapshot)
+        self._total += size - self._sizes[key]
+        self._sizes[key] = size
+
+    def _recount(self) -> None:
+        """Count every entry at its current size (entries are otherwise counted again only
+        when they are used, which keeps a miss O(1))."""
+        for key, snapshot in self._entries.items():
+            self._resize(key, snapshot)
+
+    def _evict(self) -> None:
+        """Drop the least recently used entries until the bounds hold (the newest stays)."""
+        entries = self._entries
+        while len(entries) > 1 and (
+            (self.max_size is not None and len(entries) > self.max_size)
+            or (self.max_bytes is not None and self._total > self.max_bytes)
+        ):
+            key, _ = entries.popitem(last=False)
+            self._total -= self._sizes.pop(key)
 
     def get(
         self, path: str | os.PathLike[str], deterministic: bool = False, name: str | None = None
@@ -412,6 +489,19 @@ class OpponentCache:
         :raises SnapshotError: if the file is missing, corrupt or mismatched
         """
         return FrozenPolicy(self.snapshot(path), deterministic=deterministic, name=name)
+
+
+def _optional_bound(value: Any, what: str) -> int | None:
+    """``None`` or an integer >= 1."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or int(value) != value or int(value) < 1:
+        raise ValueError(f"OpponentCache: {what} must be None or an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _entry_bytes(snapshot: Snapshot) -> int:
+    return snapshot.nbytes + ENTRY_OVERHEAD_BYTES
 
 
 def make_opponent(

@@ -41,18 +41,20 @@ _SHARED: list[tuple[spaces.Space, spaces.Space, OpponentCache, weakref.WeakKeyDi
 
 def shared_cache(
     owner: object,
-    cache_size: int,
+    cache_size: int | None,
     observation_space: spaces.Space,
     action_space: spaces.Space,
 ) -> OpponentCache:
     """The process-wide :class:`~sb3_selfplay.opponents.OpponentCache` for these spaces.
 
     The envs of a ``DummyVecEnv`` draw from the same store; one cache for all of them loads a
-    version once instead of once per env. Its size is the sum of the ``cache_size`` of its live
-    owners (so memory is bounded as with one cache each, and hits are more frequent).
+    version once instead of once per env. It holds what its byte budget
+    (:data:`~sb3_selfplay.opponents.DEFAULT_CACHE_BYTES`, one per process and spaces) allows;
+    when every live owner gives a ``cache_size``, it also holds at most their sum (so the count
+    is bounded as with one cache each, and hits are more frequent).
 
     :param owner: who asks (e.g. the view); it counts toward the size while it lives
-    :param cache_size: its share of the cache
+    :param cache_size: its share of the cache in snapshots, or ``None`` for no count bound
     :param observation_space: the seat's observation space
     :param action_space: the seat's action space
     :return: the shared cache
@@ -68,8 +70,9 @@ def shared_cache(
         cache = OpponentCache(cache_size, observation_space, action_space)
         owners = weakref.WeakKeyDictionary()
         _SHARED.append((observation_space, action_space, cache, owners))
-    owners[owner] = int(cache_size)
-    cache.max_size = max(1, sum(owners.values()))
+    owners[owner] = None if cache_size is None else int(cache_size)
+    shares = list(owners.values())
+    cache.max_size = None if None in shares else max(1, sum(shares))
     return cache
 
 
@@ -135,7 +138,8 @@ class OpponentSampler:
     :param delta: sampling threshold in ``[0, 1]``
     :param initial_opponent: what plays while the store is empty (see
         :func:`~sb3_selfplay.opponents.make_opponent`)
-    :param cache_size: how many loaded snapshots to keep in memory
+    :param cache_size: at most this many loaded snapshots kept in memory; default ``None``: as
+        many as the cache's byte budget holds (:class:`~sb3_selfplay.opponents.OpponentCache`)
     :param observation_space: the seat's observation space (snapshots must match it)
     :param action_space: the seat's action space (snapshots must match it)
     :param names: restrict sampling to these pool members; default every member in the store
@@ -153,7 +157,7 @@ class OpponentSampler:
         root: str | os.PathLike[str],
         delta: float = 0.5,
         initial_opponent: Any = "random",
-        cache_size: int = 16,
+        cache_size: int | None = None,
         *,
         observation_space: spaces.Space,
         action_space: spaces.Space,

@@ -33,6 +33,7 @@ explicit allowlists are instantiated.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -41,7 +42,8 @@ import secrets
 import socket
 import struct
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +67,15 @@ from sb3_selfplay.codecs import (
     policy_kwargs_to_json,
     space_from_json,
     space_to_json,
+)
+from sb3_selfplay.numpy_policy import (
+    NumpyActor,
+    actor_from_state,
+    actor_keys,
+    actor_spec,
+    actor_state,
+    extract_actor,
+    state_shapes,
 )
 
 __all__ = [
@@ -215,21 +226,106 @@ class SnapshotInfo:
         return self.policy_class == "RecurrentActorCriticPolicy"
 
 
-@dataclass
 class Snapshot:
-    """A loaded snapshot: the rebuilt policy (CPU, eval mode) and its statistics.
+    """A loaded snapshot: its policy (CPU, eval mode), header and statistics.
 
     What the header says (``name``, ``version``, ``timestep``, spaces, ``path``...) is in
     :attr:`info`.
 
-    :param policy: the rebuilt SB3 policy
+    :func:`load_snapshot` gives the policies :func:`~sb3_selfplay.numpy_policy.actor_spec`
+    covers (the paper's MLP and LSTM) their numpy :attr:`actor` straight from the file's
+    tensors and builds the torch :attr:`policy` only when it is first asked for, from the
+    tensors it kept (the critic's, and the actor's as the numpy arrays hold them); the file
+    was checked in full at load. Other policies are built at load.
+
+    :param policy: the rebuilt SB3 policy, or ``None`` when ``build`` makes it on first use
     :param info: the header information
     :param obs_stats: the learner's observation statistics at save time, or ``None``
+    :param actor: the numpy copy of the policy's actor, if it is already made
+    :param build: makes the policy on first access of :attr:`policy` (when ``policy`` is
+        ``None``); called once
+    :param held: tensors kept for ``build`` (counted in :attr:`nbytes`; dropped once the
+        policy is built)
     """
 
-    policy: ActorCriticPolicy
-    info: SnapshotInfo
-    obs_stats: ObsStats | None = field(default=None)
+    def __init__(
+        self,
+        policy: ActorCriticPolicy | None = None,
+        info: SnapshotInfo | None = None,
+        obs_stats: ObsStats | None = None,
+        *,
+        actor: NumpyActor | None = None,
+        build: Callable[[], ActorCriticPolicy] | None = None,
+        held: dict[str, torch.Tensor] | None = None,
+    ) -> None:
+        if info is None:
+            raise TypeError("Snapshot: info is required")
+        if policy is None and build is None:
+            raise TypeError("Snapshot: give a policy or a build function")
+        self.info = info
+        self.obs_stats = obs_stats
+        self._policy = policy
+        self._build = None if policy is not None else build
+        self._held = None if policy is not None else held
+        self._actor = actor
+        self._actor_made = actor is not None
+        self._nbytes: int | None = None
+
+    def __repr__(self) -> str:
+        built = "built" if self.policy_built else "not built yet"
+        return f"Snapshot({self.info.id}, {self.info.policy_class}, policy {built})"
+
+    @property
+    def policy(self) -> ActorCriticPolicy:
+        """The SB3 policy (CPU, eval mode, no gradients); built on first access when the
+        snapshot was loaded without it.
+
+        :raises SnapshotError: if it cannot be built (not for files :func:`load_snapshot`
+            accepted)
+        """
+        if self._policy is None:
+            assert self._build is not None
+            self._policy = self._build()
+            self._build = self._held = None
+            self._nbytes = None
+        return self._policy
+
+    @property
+    def policy_built(self) -> bool:
+        """Whether the torch :attr:`policy` exists yet (accessing it builds it)."""
+        return self._policy is not None
+
+    @property
+    def actor(self) -> NumpyActor | None:
+        """The numpy copy of the policy's actor, or ``None`` for a kind
+        :func:`~sb3_selfplay.numpy_policy.extract_actor` does not cover (made from the torch
+        policy on first access when the load did not make it)."""
+        if not self._actor_made:
+            self._actor = extract_actor(self.policy)
+            self._actor_made = True
+            self._nbytes = None
+        return self._actor
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays and tensors this snapshot holds: the numpy actor, the tensors
+        kept to build the policy or the built policy's, the observation statistics (not the
+        Python objects around them)."""
+        if self._nbytes is None:
+            total = 0
+            if self._actor is not None:
+                total += self._actor.nbytes
+            if self._policy is not None:
+                policy = self._policy
+                total += sum(
+                    t.nbytes for t in itertools.chain(policy.parameters(), policy.buffers())
+                )
+            elif self._held:
+                total += sum(t.nbytes for t in self._held.values())
+            if self.obs_stats is not None:
+                total += int(self.obs_stats.mean.nbytes + self.obs_stats.var.nbytes)
+            self._nbytes = total
+        return self._nbytes
 
 
 def _space_summary(space: spaces.Space | None) -> str:
@@ -328,9 +424,12 @@ def _loads_bounded(text: Any, what: str) -> Any:
         raise ValueError(f"{what} is not a string")
     if len(text) > _MAX_HEADER_BYTES:
         raise ValueError(f"{what} is too large ({len(text)} characters)")
-    depth = _json_depth(text)
-    if depth > _MAX_JSON_DEPTH:
-        raise ValueError(f"{what} is nested {depth} deep (at most {_MAX_JSON_DEPTH})")
+    # a text with few opening brackets cannot nest deeper than their number: a snapshot's own
+    # header skips the scan
+    if text.count("[") + text.count("{") > _MAX_JSON_DEPTH:
+        depth = _json_depth(text)
+        if depth > _MAX_JSON_DEPTH:
+            raise ValueError(f"{what} is nested {depth} deep (at most {_MAX_JSON_DEPTH})")
     try:
         return json.loads(
             text,
@@ -359,6 +458,13 @@ def _read_header(path: Path) -> _Header:
     :return: the parsed header
     :raises SnapshotError: naming the file if it is unreadable, too big, corrupt or foreign
     """
+    with contextlib.ExitStack() as stack:
+        return _open_header(path, stack)[0]
+
+
+def _open_header(path: Path, stack: contextlib.ExitStack) -> tuple[_Header, Any]:
+    """:func:`_read_header`, and the open safetensors file (closed with ``stack``) that the
+    tensors can then be read from: header and tensors come from one open file."""
     try:
         size = path.stat().st_size
         with open(path, "rb") as handle:
@@ -380,14 +486,14 @@ def _read_header(path: Path) -> _Header:
             f"(header length {header_len}, file has {size} bytes)"
         )
     try:
-        with safe_open(str(path), framework="pt") as handle:
-            meta = handle.metadata()
-            shapes: dict[str, tuple[int, ...]] = {}
-            dtypes: dict[str, str] = {}
-            for key in handle.keys():
-                tensor_slice = handle.get_slice(key)
-                shapes[key] = tuple(int(n) for n in tensor_slice.get_shape())
-                dtypes[key] = str(tensor_slice.get_dtype())
+        handle = stack.enter_context(safe_open(str(path), framework="pt"))
+        meta = handle.metadata()
+        shapes: dict[str, tuple[int, ...]] = {}
+        dtypes: dict[str, str] = {}
+        for key in handle.keys():
+            tensor_slice = handle.get_slice(key)
+            shapes[key] = tuple(int(n) for n in tensor_slice.get_shape())
+            dtypes[key] = str(tensor_slice.get_dtype())
     except Exception as exc:  # safetensors raises its own error types on corrupt data
         raise SnapshotError(
             f"snapshot {path}: not a safetensors file, corrupt or truncated ({_one_line(exc)})"
@@ -414,13 +520,23 @@ def _read_header(path: Path) -> _Header:
         ) from exc
     if not isinstance(data, dict):
         raise SnapshotError(f"snapshot {path}: 'snapshot' metadata is not a JSON object")
-    bounds = _read_bounds(path, shapes, dtypes)
+    bounds = _read_bounds(path, shapes, dtypes, handle)
     info = _info_from_record(data, path, bounds, int(found_version))
-    return _Header(info=info, record=data, shapes=shapes, dtypes=dtypes)
+    return _Header(info=info, record=data, shapes=shapes, dtypes=dtypes), handle
+
+
+def _bound_keys(shapes: dict[str, tuple[int, ...]]) -> frozenset[str]:
+    """The keys of the space bounds :func:`_read_bounds` reads."""
+    return frozenset(
+        f"{_SPACE_PREFIX}{role}.{end}"
+        for role in _SPACE_ROLES
+        if f"{_SPACE_PREFIX}{role}.low" in shapes
+        for end in ("low", "high")
+    )
 
 
 def _read_bounds(
-    path: Path, shapes: dict[str, tuple[int, ...]], dtypes: dict[str, str]
+    path: Path, shapes: dict[str, tuple[int, ...]], dtypes: dict[str, str], handle: Any
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The Box bounds stored as tensors (format 2), by role; small, and checked to be so."""
     keys = {
@@ -437,11 +553,10 @@ def _read_bounds(
     if not keys:
         return {}
     try:
-        with safe_open(str(path), framework="pt") as handle:
-            return {
-                role: (handle.get_tensor(low).numpy(), handle.get_tensor(high).numpy())
-                for role, (low, high) in keys.items()
-            }
+        return {
+            role: (handle.get_tensor(low).numpy(), handle.get_tensor(high).numpy())
+            for role, (low, high) in keys.items()
+        }
     except Exception as exc:  # safetensors raises its own error types on corrupt data
         raise SnapshotError(f"snapshot {path}: corrupt space bounds ({_one_line(exc)})") from exc
 
@@ -643,12 +758,15 @@ def _check_declared_tensors(header: _Header, path: Path) -> None:
             )
 
 
-def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
-    """The file's tensors, each checked to hold finite values only."""
+def _load_tensors(
+    path: Path, handle: Any, skip: frozenset[str] = frozenset()
+) -> dict[str, torch.Tensor]:
+    """The file's tensors (from its open safetensors ``handle``) but those in ``skip`` (the
+    space bounds the header read), each checked to hold finite values only."""
     tensors: dict[str, torch.Tensor] = {}
     try:
-        with safe_open(str(path), framework="pt") as handle:
-            for key in handle.keys():
+        for key in handle.keys():
+            if key not in skip:
                 tensors[key] = handle.get_tensor(key)
     except Exception as exc:  # safetensors raises its own error types on corrupt data
         raise SnapshotError(
@@ -659,9 +777,17 @@ def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
         # (space bounds may be infinite)
         if key.startswith(_SPACE_PREFIX):
             continue
-        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+        if tensor.is_floating_point() and not _all_finite(tensor):
             raise SnapshotError(f"snapshot {path}: tensor {key} holds NaN or infinite values")
     return tensors
+
+
+def _all_finite(tensor: torch.Tensor) -> bool:
+    """Whether a floating-point CPU tensor holds finite values only (numpy's check: torch's is
+    about 20 times slower on the tensors of a policy)."""
+    if tensor.dtype == torch.bfloat16:  # numpy has no bfloat16; float32 holds it exactly
+        tensor = tensor.to(torch.float32)
+    return bool(np.isfinite(tensor.numpy()).all())
 
 
 def _obs_stats_from(
@@ -686,7 +812,12 @@ def _obs_stats_from(
 
 def _one_line(exc: BaseException) -> str:
     """An exception message on one line."""
-    return " ".join(str(exc).split())
+    return _one_line_text(str(exc))
+
+
+def _one_line_text(text: str) -> str:
+    """A message on one line."""
+    return " ".join(text.split())
 
 
 def _zero_schedule(_progress: float) -> float:
@@ -700,12 +831,20 @@ def load_snapshot(
     expected_observation_space: spaces.Space | None = None,
     expected_action_space: spaces.Space | None = None,
 ) -> Snapshot:
-    """Load a snapshot file and rebuild its policy on CPU in eval mode.
+    """Load a snapshot file; its policy is on CPU in eval mode.
 
     Nothing in the file is executed: the header is JSON, the tensors are safetensors, and the
     policy is built from allowlisted classes. The global torch RNG is left untouched. Before
-    the policy is built, the file size, header, numbers and declared architecture are bounded
-    and checked against the tensors; every tensor and statistic must be finite.
+    anything is built, the file size, header, numbers and declared architecture are bounded
+    and checked against the tensors; every tensor and statistic must be finite, and the policy
+    tensors must be exactly the declared policy's (names and shapes).
+
+    For the kinds :func:`~sb3_selfplay.numpy_policy.actor_spec` covers (the paper's MLP and
+    LSTM policies) the tensors are checked against the declared architecture's
+    (:func:`~sb3_selfplay.numpy_policy.state_shapes`) without building torch modules, the
+    numpy :attr:`Snapshot.actor` is made from them, and the torch policy is built on the first
+    access of :attr:`Snapshot.policy`. A file refused either way is refused with the same
+    message.
 
     :param path: the snapshot file
     :param expected_observation_space: if given, the snapshot's observation space must match
@@ -715,17 +854,69 @@ def load_snapshot(
         foreign, non-finite, not rebuildable, or its spaces do not match the expected ones
     """
     path = Path(path)
-    header = _read_header(path)
-    info = header.info
-    check_spaces(info, expected_observation_space, expected_action_space)
-    _check_declared_tensors(header, path)
-    tensors = _load_tensors(path)
+    with contextlib.ExitStack() as stack:
+        header, handle = _open_header(path, stack)
+        info = header.info
+        check_spaces(info, expected_observation_space, expected_action_space)
+        _check_declared_tensors(header, path)
+        tensors = _load_tensors(path, handle, skip=_bound_keys(header.shapes))
     obs_stats = _obs_stats_from(header.record, tensors, path)
     state_dict = {
         key[len(_POLICY_PREFIX) :]: value
         for key, value in tensors.items()
         if key.startswith(_POLICY_PREFIX)
     }
+    spec = actor_spec(
+        info.policy_class, info.policy_kwargs, info.observation_space, info.action_space
+    )
+    if spec is None:
+        policy = _build_policy(path, info, state_dict)
+        return Snapshot(policy=policy, info=info, obs_stats=obs_stats)
+    _check_state_dict(path, info.policy_class, state_shapes(spec), state_dict)
+    actor = actor_from_state(spec, state_dict)
+    recovered = actor_keys(spec)
+    # copies: safetensors' tensors map the file, which an entry must not keep open
+    held = {key: value.clone() for key, value in state_dict.items() if key not in recovered}
+
+    def build() -> ActorCriticPolicy:
+        return _build_policy(path, info, {**held, **actor_state(spec, actor)})
+
+    return Snapshot(info=info, obs_stats=obs_stats, actor=actor, build=build, held=held)
+
+
+def _check_state_dict(
+    path: Path,
+    class_name: str,
+    expected: dict[str, tuple[int, ...]],
+    state_dict: dict[str, torch.Tensor],
+) -> None:
+    """Refuse policy tensors that do not fit the declared policy, as :func:`_build_policy`
+    would (the same checks, the same messages: ``load_state_dict``'s for shapes)."""
+    missing = sorted(set(expected) - set(state_dict))
+    unexpected = sorted(set(state_dict) - set(expected))
+    if missing or unexpected:
+        raise SnapshotError(
+            f"snapshot {path}: policy tensors do not fit {class_name} "
+            f"(missing {missing}, unexpected {unexpected})"
+        )
+    errors = [
+        f"size mismatch for {key}: copying a param with shape {state_dict[key].shape} from "
+        f"checkpoint, the shape in current model is {torch.Size(shape)}."
+        for key, shape in expected.items()
+        if state_dict[key].shape != shape
+    ]
+    if errors:
+        message = f"Error(s) in loading state_dict for {class_name}:\n\t" + "\n\t".join(errors)
+        raise SnapshotError(
+            f"snapshot {path}: policy tensors do not fit {class_name} ({_one_line_text(message)})"
+        )
+
+
+def _build_policy(
+    path: Path, info: SnapshotInfo, state_dict: dict[str, torch.Tensor]
+) -> ActorCriticPolicy:
+    """Build the declared torch policy and load ``state_dict`` into it, refusing what does not
+    fit; CPU, eval mode, no gradients, the global torch RNG untouched."""
     policy_cls = POLICY_CLASSES[info.policy_class]
     try:
         kwargs = policy_kwargs_from_json(info.policy_class, info.policy_kwargs)
@@ -761,7 +952,7 @@ def load_snapshot(
     policy.set_training_mode(False)
     for parameter in policy.parameters():
         parameter.requires_grad_(False)
-    return Snapshot(policy=policy, info=info, obs_stats=obs_stats)
+    return policy
 
 
 # --------------------------------------------------------------------------------------------

@@ -54,8 +54,9 @@ class SelfPlayEnv(gymnasium.Env):
     :param initial_opponent: who plays while a snapshot directory is still empty.
     :param pool: restrict a snapshot directory to these member names (ensemble pool).
     :param opponent_deterministic: frozen opponents play their mean action.
-    :param cache_size: snapshots kept loaded for this env's sampler (the views of one process
-        share one cache, the sum of their sizes).
+    :param cache_size: at most this many snapshots kept loaded for this env's sampler (the
+        views of one process share one cache, the sum of their sizes); default ``None``: as many
+        as the shared cache's byte budget holds (256 MiB per process, hundreds of versions).
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
     """
@@ -75,7 +76,7 @@ class SelfPlayEnv(gymnasium.Env):
         initial_opponent: str = "random",
         pool: list[str] | None = None,
         opponent_deterministic: bool = False,
-        cache_size: int = 16,
+        cache_size: int | None = None,
         **game_kwargs: Any,
     ) -> None:
         self.game: TwoPlayerGame = make_game(
@@ -103,7 +104,7 @@ class SelfPlayEnv(gymnasium.Env):
                 f"opponent_deterministic must be a bool, got {opponent_deterministic!r}"
             )
         self.opponent_deterministic = bool(opponent_deterministic)
-        self.cache_size = int(cache_size)
+        self.cache_size = None if cache_size is None else int(cache_size)
         self._sampler: OpponentSampler | None = None
         self._fixed_opponent: Opponent | None = None
         self.opponent: Opponent | None = None
