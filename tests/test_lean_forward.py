@@ -1,19 +1,25 @@
 """The frozen opponent's numpy forward (``sb3_selfplay.numpy_policy``) against SB3's torch path:
 the same actions for the same inputs (``predict``) and, when stochastic, the same distribution
-and the same samples for the same noise. Multi-dimensional, asymmetric action bounds so that
-clipping shows."""
+and the same samples for the same noise; also for snapshots whose numpy actor is made straight
+from the file (the torch policy built later, on request). Multi-dimensional, asymmetric action
+bounds so that clipping shows."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+import sb3_selfplay.store as store_module
 from sb3_selfplay.numpy_policy import extract_actor
-from sb3_selfplay.opponents import FrozenPolicy
+from sb3_selfplay.opponents import FrozenPolicy, OpponentCache
 from sb3_selfplay.policies import lstm_policy_kwargs, mlp_policy_kwargs
 from sb3_selfplay.store import SnapshotStore
 
@@ -205,3 +211,86 @@ def test_loaded_policy_keeps_its_recorded_ortho_init(tmp_path):
         assert loaded.ortho_init is ortho
         for key, value in policy.state_dict().items():
             torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0)
+
+
+def _episode(frozen, observations) -> np.ndarray:
+    frozen.reset()
+    return np.array([frozen.act(raw) for raw in observations])
+
+
+@pytest.mark.parametrize("kind", ["mlp", "lstm"])
+def test_direct_build_matches_predict_before_and_after_the_torch_build(kind, tmp_path, monkeypatch):
+    """A snapshot loaded without its torch policy (the numpy actor made from the file's
+    tensors) acts as SB3's predict does, and as before the direct build: the same actions bit
+    for bit as a snapshot built with torch, deterministic and stochastic, before and after the
+    torch policy is built on request."""
+    policy = _policy(kind, seed=4)
+    snapshot = _snapshot(policy, tmp_path)
+    assert not snapshot.policy_built
+    observations = _raw(40, seed=12)
+    deterministic = _episode(FrozenPolicy(snapshot, deterministic=True), observations)
+    stochastic_frozen = FrozenPolicy(snapshot)
+    stochastic_frozen.rng = np.random.default_rng(3)
+    stochastic = _episode(stochastic_frozen, observations)
+    assert not snapshot.policy_built  # acting never needed it
+    expected = _reference_episode(policy, snapshot, observations)  # the saved policy's predict
+    np.testing.assert_allclose(deterministic, expected, rtol=0, atol=1e-5)
+
+    # the same file built with torch first, as before (numpy actor extracted from it)
+    with monkeypatch.context() as patch:
+        patch.setattr(store_module, "actor_spec", lambda *args: None)
+        eager = store_module.load_snapshot(snapshot.info.path)
+    assert eager.policy_built
+    np.testing.assert_array_equal(
+        _episode(FrozenPolicy(eager, deterministic=True), observations), deterministic
+    )
+    eager_frozen = FrozenPolicy(eager)
+    eager_frozen.rng = np.random.default_rng(3)
+    np.testing.assert_array_equal(_episode(eager_frozen, observations), stochastic)
+
+    # after the lazy torch build: predict of the built policy, and the numpy path unchanged
+    loaded = snapshot.policy
+    assert snapshot.policy_built and loaded is not policy
+    np.testing.assert_allclose(
+        _reference_episode(loaded, snapshot, observations), expected, rtol=0, atol=1e-6
+    )
+    after = FrozenPolicy(snapshot, deterministic=True)
+    assert after.lean and after.policy is loaded
+    np.testing.assert_array_equal(_episode(after, observations), deterministic)
+    after_stochastic = FrozenPolicy(snapshot)
+    after_stochastic.rng = np.random.default_rng(3)
+    np.testing.assert_array_equal(_episode(after_stochastic, observations), stochastic)
+    means, stds = _torch_distributions(loaded, snapshot, observations)
+    noise_rng = np.random.default_rng(3)
+    noise = np.array([noise_rng.standard_normal(4, dtype=np.float32) for _ in observations])
+    np.testing.assert_allclose(
+        stochastic, np.clip(means + stds * noise, ACT.low, ACT.high), rtol=0, atol=1e-5
+    )
+
+
+@pytest.mark.parametrize("kind", ["mlp", "lstm"])
+def test_direct_build_of_a_saved_model_matches_its_predict(kind, tmp_path):
+    """Through the store's ``save_model`` and the cache, as self-play loads opponents."""
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), clip_obs=4.0)
+    venv.seed(0)
+    venv.reset()
+    for _ in range(30):
+        venv.step(np.random.default_rng(0).uniform(-2, 2, size=(1, 1)).astype(np.float32))
+    if kind == "mlp":
+        model = PPO("MlpPolicy", venv, policy_kwargs=mlp_policy_kwargs(), seed=0)
+    else:
+        model = RecurrentPPO("MlpLstmPolicy", venv, policy_kwargs=lstm_policy_kwargs(), seed=0)
+    path = SnapshotStore(tmp_path).save_model(model).path
+    opponent = OpponentCache().get(path, deterministic=True)
+    assert opponent.lean and not opponent.snapshot.policy_built
+    rng = np.random.default_rng(1)
+    state, start = None, np.array([True])
+    opponent.reset()
+    for _ in range(25):
+        raw = rng.normal(0.0, 2.0, size=(3,)).astype(np.float32)
+        expected, state = model.predict(
+            venv.normalize_obs(raw), state=state, episode_start=start, deterministic=True
+        )
+        start = np.array([False])
+        np.testing.assert_allclose(opponent.act(raw), expected, rtol=0, atol=1e-5)
+    assert not opponent.snapshot.policy_built
