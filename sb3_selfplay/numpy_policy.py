@@ -85,7 +85,7 @@ _ACTIVATIONS: dict[str, Callable[[Array], Array] | None] = {
     "Tanh": np.tanh,
     "ReLU": _relu,
     "ELU": _elu,
-    "LeakyReLU": lambda x: _leaky_relu(x, 0.01),
+    "LeakyReLU": functools.partial(_leaky_relu, slope=0.01),
     "SiLU": _silu,
     "Sigmoid": _sigmoid,
     "Identity": None,
@@ -101,8 +101,7 @@ def _activation(module: torch.nn.Module) -> Callable[[Array], Array] | None:
     if type(module) is torch.nn.ELU and module.alpha == 1.0:
         return _elu
     if type(module) is torch.nn.LeakyReLU:
-        slope = float(module.negative_slope)
-        return lambda x: _leaky_relu(x, slope)
+        return functools.partial(_leaky_relu, slope=float(module.negative_slope))
     if type(module) is torch.nn.SiLU:
         return _silu
     if type(module) is torch.nn.Sigmoid:

@@ -172,7 +172,9 @@ class FrozenPolicy:
     actor, made once per loaded snapshot, instead of SB3's torch path (about 8x faster per
     call); the actions are the same up to float32 rounding. Stochastic actions then draw their
     Gaussian noise from :attr:`rng`. Other policies (gSDE, squashed, image inputs...) keep the
-    torch path; :attr:`lean` says which one runs.
+    torch path; :attr:`lean` says which one runs. On the numpy path the torch policy is never
+    needed: a snapshot :func:`~sb3_selfplay.store.load_snapshot` loaded without it (the
+    paper's kinds) builds it only when :attr:`policy` is read.
 
     :param snapshot: a loaded :class:`~sb3_selfplay.store.Snapshot`
     :param deterministic: use the distribution's mode instead of sampling

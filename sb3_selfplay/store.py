@@ -69,6 +69,7 @@ from sb3_selfplay.codecs import (
     space_to_json,
 )
 from sb3_selfplay.numpy_policy import (
+    ActorSpec,
     NumpyActor,
     actor_from_state,
     actor_keys,
@@ -878,10 +879,24 @@ def load_snapshot(
     # copies: safetensors' tensors map the file, which an entry must not keep open
     held = {key: value.clone() for key, value in state_dict.items() if key not in recovered}
 
-    def build() -> ActorCriticPolicy:
-        return _build_policy(path, info, {**held, **actor_state(spec, actor)})
-
+    build = _LazyPolicy(path, info, spec, actor, held)
     return Snapshot(info=info, obs_stats=obs_stats, actor=actor, build=build, held=held)
+
+
+@dataclass(frozen=True)
+class _LazyPolicy:
+    """Builds a directly loaded snapshot's torch policy from its numpy actor and the tensors
+    it kept (a class, not a closure, so that a snapshot pickles)."""
+
+    path: Path
+    info: SnapshotInfo
+    spec: ActorSpec
+    actor: NumpyActor
+    held: dict[str, torch.Tensor]
+
+    def __call__(self) -> ActorCriticPolicy:
+        state = {**self.held, **actor_state(self.spec, self.actor)}
+        return _build_policy(self.path, self.info, state)
 
 
 def _check_state_dict(

@@ -527,3 +527,22 @@ def test_snapshot_metadata_is_unchanged_by_the_direct_build(tmp_path):
     with safe_open(str(path), framework="pt") as handle:
         record = json.loads(handle.metadata()["snapshot"])
     assert snapshot.info.policy_kwargs == record["policy_kwargs"]
+
+
+@pytest.mark.parametrize("kind", ["mlp-leaky", "lstm-paper"])
+def test_a_snapshot_loaded_without_its_policy_pickles(kind, tmp_path, constructions):
+    """As a snapshot with its torch policy did (e.g. an opponent sent to a worker process)."""
+    import copy
+    import pickle
+
+    path = _save(_policy(*COVERED[kind]), tmp_path)
+    constructions.clear()
+    snapshot = load_snapshot(path)
+    obs = np.linspace(-1.0, 1.0, OBS.shape[0], dtype=np.float32)
+    expected = FrozenPolicy(snapshot, deterministic=True).act(obs)
+    for clone in (pickle.loads(pickle.dumps(snapshot)), copy.deepcopy(snapshot)):
+        assert not clone.policy_built and clone.info == snapshot.info
+        np.testing.assert_array_equal(FrozenPolicy(clone, deterministic=True).act(obs), expected)
+        for key, value in snapshot.policy.state_dict().items():
+            torch.testing.assert_close(clone.policy.state_dict()[key], value, rtol=0, atol=0)
+    assert constructions == [COVERED[kind][0].__name__] * 3
