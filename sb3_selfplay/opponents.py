@@ -347,7 +347,10 @@ def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
 DEFAULT_CACHE_BYTES = 256 * 1024 * 1024
 """The default memory budget of an :class:`OpponentCache`: 256 MiB. The paper's policies load
 without their torch modules into entries of about 0.3 MB (SumoAnts MLP), 0.55 MB (SumoHumans
-MLP) and 1.5 MB (SumoHumans LSTM), so one budget holds about 900, 480 or 170 versions."""
+MLP) and 1.5 MB (SumoHumans LSTM), so one budget holds about 850, 450 or 170 versions. The
+budget is per cache, and the views of one process share one
+(:func:`~sb3_selfplay.sampling.shared_cache`); each ``SubprocVecEnv`` worker is a process of
+its own, with its own cache. It fills only as far as the drawn versions need."""
 
 _RECOUNT_EVERY = 64
 """Misses between two recounts of every cached entry's size."""
