@@ -344,10 +344,11 @@ def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
     return lean
 
 
-DEFAULT_CACHE_BYTES = 256 * 1024 * 1024
-"""The default memory budget of an :class:`OpponentCache`: 256 MiB. The paper's policies load
+DEFAULT_CACHE_BYTES = 128 * 1024 * 1024
+"""The default memory budget of an :class:`OpponentCache`: 128 MiB. The paper's policies load
 without their torch modules into entries of about 0.3 MB (SumoAnts MLP), 0.55 MB (SumoHumans
-MLP) and 1.5 MB (SumoHumans LSTM), so one budget holds about 850, 450 or 170 versions. The
+MLP) and 1.5 MB (SumoHumans LSTM), so one budget holds about 450, 240 or 85 versions (the
+window of an hour's run on one machine). The
 budget is per cache, and the views of one process share one
 (:func:`~sb3_selfplay.sampling.shared_cache`); each ``SubprocVecEnv`` worker is a process of
 its own, with its own cache. It fills only as far as the drawn versions need."""

@@ -56,7 +56,7 @@ class SelfPlayEnv(gymnasium.Env):
     :param opponent_deterministic: frozen opponents play their mean action.
     :param cache_size: at most this many snapshots kept loaded for this env's sampler (the
         views of one process share one cache, the sum of their sizes); default ``None``: as many
-        as the shared cache's byte budget holds (256 MiB per process, hundreds of versions; see
+        as the shared cache's byte budget holds (128 MiB per process, hundreds of versions; see
         :data:`~sb3_selfplay.opponents.DEFAULT_CACHE_BYTES`).
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
