@@ -24,6 +24,7 @@ __all__ = [
     "ALGOS",
     "PAPER",
     "PRESET_KEYS",
+    "SEATS",
     "ZOO_ALGOS",
     "algo_kwargs",
     "policy_kwargs",
@@ -47,6 +48,8 @@ _COMMON: dict[str, Any] = {
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
     "width": 128,
+    # initial log std of the Gaussian policy; see docs/hyperparameters.md
+    "log_std_init": -1.0,
     "snapshot_every": 1,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
@@ -62,10 +65,20 @@ _ANNEAL_TIMESTEPS = 3_000_000
 _ANNEAL_FACTOR = {"kick-and-defend": 2}
 #: delta of opponent sampling: the paper found 0 best for ants, 0.5 for humanoids (Tables 1-2)
 _DELTA = {"ant": 0.0, "humanoid": 0.5}
+#: who plays the two seats of a symmetric game: "shared" (one policy, a random seat every
+#: episode) or "separate" (one policy per seat, as the paper's released Run to Goal agents).
+#: Measured (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its
+#: goal several times faster per sample than one drawing its seat, which must learn both
+#: directions. Sumo's seats are alike (the ring is round), and its released agent is one file.
+_SEATS = {"run-to-goal-ants": "separate", "run-to-goal-humans": "separate"}
+#: values of the ``seats`` key
+SEATS = ("shared", "separate")
 
 #: every key :func:`preset` returns
 PRESET_KEYS = tuple(
-    sorted({*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps"})
+    sorted(
+        {*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps", "seats"}
+    )
 )
 
 #: the paper's values, for the table in docs/hyperparameters.md
@@ -107,14 +120,24 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     anneal = _ANNEAL_TIMESTEPS * _ANNEAL_FACTOR.get(game, 1)
     values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
+    values["seats"] = _SEATS.get(game, "shared")
     return values
 
 
-def policy_kwargs(algo: str, width: int = 128) -> dict[str, Any]:
-    """The paper's networks (:mod:`sb3_selfplay.policies`) for ``algo`` at ``width`` units."""
+def policy_kwargs(algo: str, width: int = 128, log_std_init: float = 0.0) -> dict[str, Any]:
+    """The paper's networks (:mod:`sb3_selfplay.policies`) for ``algo`` at ``width`` units.
+
+    :param algo: ``"ppo"`` or ``"recurrentppo"``
+    :param width: hidden units (the LSTM's size for ``"recurrentppo"``)
+    :param log_std_init: initial log standard deviation of the Gaussian policy (SB3's default
+        is 0: a standard deviation of 1, the whole action range)
+    :return: ``policy_kwargs`` for SB3
+    """
     from .policies import lstm_policy_kwargs, mlp_policy_kwargs
 
-    return mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+    kwargs = mlp_policy_kwargs(width) if algo == "ppo" else lstm_policy_kwargs(width)
+    kwargs["log_std_init"] = float(log_std_init)
+    return kwargs
 
 
 #: preset keys that are PPO / RecurrentPPO constructor arguments of the same name
@@ -146,7 +169,9 @@ def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
         n_epochs=int(kwargs["n_epochs"]),
         learning_rate=float(kwargs["learning_rate"]),
     )
-    kwargs["policy_kwargs"] = policy_kwargs(algo, int(values["width"]))
+    kwargs["policy_kwargs"] = policy_kwargs(
+        algo, int(values["width"]), float(values["log_std_init"])
+    )
     return kwargs
 
 
@@ -159,7 +184,9 @@ _ZOO_HEADER = """\
 #       --gym-packages sb3_selfplay --conf-file zoo_configs/{file}
 # SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
 # -optimize trial its own) and points the envs at that store. Symmetric games
-# train with seat "random" so each snapshot can play either seat. An asymmetric id trains one
+# train with seat "random" so each snapshot can play either seat (rl-zoo3 trains one model, so
+# Run to Goal plays both seats here; `sb3-selfplay train` trains one policy per seat, the
+# preset's `seats: separate`). An asymmetric id trains one
 # role; its snapshots never play the other role, so it faces the initial opponent unless
 # opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
 # docs/hyperparameters.md compares every value with the paper's.
@@ -169,16 +196,17 @@ _ZOO_HEADER = """\
 def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     spec = ENV_IDS[env_id]
     width = values["width"]
+    log_std = float(values["log_std_init"])
     if algo == "ppo":
         kwargs = (
             f'"dict(net_arch=dict(pi=[{width}, {width}], vf=[{width}, {width}]), '
-            'activation_fn=nn.Tanh)"'
+            f'activation_fn=nn.Tanh, log_std_init={log_std})"'
         )
         policy = "MlpPolicy"
     else:
         kwargs = (
-            "\"__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
-            f'.lstm_policy_kwargs({width})"'
+            "\"dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs'])"
+            f'.lstm_policy_kwargs({width}), log_std_init={log_std})"'
         )
         policy = "MlpLstmPolicy"
     env_kwargs = [f"    delta: {values['delta']}"]

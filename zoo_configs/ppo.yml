@@ -5,7 +5,9 @@
 #       --gym-packages sb3_selfplay --conf-file zoo_configs/ppo.yml
 # SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
 # -optimize trial its own) and points the envs at that store. Symmetric games
-# train with seat "random" so each snapshot can play either seat. An asymmetric id trains one
+# train with seat "random" so each snapshot can play either seat (rl-zoo3 trains one model, so
+# Run to Goal plays both seats here; `sb3-selfplay train` trains one policy per seat, the
+# preset's `seats: separate`). An asymmetric id trains one
 # role; its snapshots never play the other role, so it faces the initial opponent unless
 # opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
 # docs/hyperparameters.md compares every value with the paper's.
@@ -28,7 +30,7 @@ sb3_selfplay/SumoAnts-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -53,7 +55,7 @@ sb3_selfplay/SumoHumans-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -78,7 +80,7 @@ sb3_selfplay/RunToGoalAnts-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -103,7 +105,7 @@ sb3_selfplay/RunToGoalHumans-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -127,7 +129,7 @@ sb3_selfplay/YouShallNotPassRunner-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -151,7 +153,7 @@ sb3_selfplay/YouShallNotPassBlocker-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
@@ -175,7 +177,7 @@ sb3_selfplay/KickAndDefendKicker-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 6000000
@@ -199,7 +201,7 @@ sb3_selfplay/KickAndDefendKeeper-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 6000000
