@@ -410,7 +410,7 @@ def _many(tmp_path: Path, n: int, kind: str = "mlp-paper") -> list[Path]:
 def test_cache_holds_many_lean_entries(tmp_path, counting_loads):
     paths = _many(tmp_path, 40)
     cache = OpponentCache()  # the default: bounded by bytes only
-    assert cache.max_size is None and cache.max_bytes == 256 * 2**20
+    assert cache.max_size is None and cache.max_bytes == 128 * 2**20
     for path in paths:
         cache.get(path).act(np.zeros(OBS.shape, np.float32))
     for path in paths:
@@ -511,7 +511,7 @@ def test_shared_cache_is_bounded_by_bytes_unless_every_owner_counts():
     assert shared_cache(owners[1], 4, obs, ACT) is cache and cache.max_size == 7
     default = Owner()
     assert shared_cache(default, None, obs, ACT) is cache
-    assert cache.max_size is None and cache.max_bytes == 256 * 2**20
+    assert cache.max_size is None and cache.max_bytes == 128 * 2**20
     del default
     import gc
 
