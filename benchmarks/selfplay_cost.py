@@ -340,7 +340,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--prefill",
         type=int,
         default=40,
-        help="snapshot versions written before timing (cache size is 16)",
+        help="snapshot versions written before timing",
     )
     parser.add_argument("--torch-threads", type=positive_int, default=1)
     parser.add_argument(
