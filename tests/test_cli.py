@@ -281,27 +281,31 @@ def trained(tmp_path_factory) -> tuple[Path, str]:
 def test_train_writes_snapshots_final_and_table(trained):
     run, out = trained
     store = SnapshotStore(run / "store")
-    assert store.names() == ["m0"]  # the training store holds only training snapshots
-    assert len(store.versions("m0")) >= 4  # initial + one per rollout after the first
-    final = SnapshotStore(run / "final").path("m0", 1)
-    assert f"final snapshot of m0: {final}" in out
-    snapshot = load_snapshot(final)
-    assert snapshot.info.policy_class == "ActorCriticPolicy"
-    assert snapshot.info.observation_space.shape == (122,)
-    assert snapshot.info.timestep == 256
-    assert snapshot.obs_stats is not None
-    assert snapshot.info.game == "run-to-goal-ants" and snapshot.info.role is None
-    table = [line for line in out.splitlines() if line.startswith("m0 ")]
-    assert len(table) == 1 and " 256 " in table[0] and table[0].count("/") >= 4
-    assert (run.parent / "models" / "m0.zip").is_file()
-    assert (run.parent / "models" / "m0_vecnormalize.pkl").is_file()
+    # Run to Goal trains a policy per seat; the training store holds only training snapshots
+    assert store.names() == ["agent0-0", "agent1-0"]
+    for seat, name in enumerate(("agent0-0", "agent1-0")):
+        assert len(store.versions(name)) >= 4  # initial + one per rollout after the first
+        final = SnapshotStore(run / "final").path(name, 1)
+        assert f"final snapshot of {name}: {final}" in out
+        snapshot = load_snapshot(final)
+        assert snapshot.info.policy_class == "ActorCriticPolicy"
+        assert snapshot.info.observation_space.shape == (122,)
+        assert snapshot.info.timestep == 256
+        assert snapshot.obs_stats is not None
+        assert snapshot.info.game == "run-to-goal-ants"
+        assert snapshot.info.role == f"agent{seat}"  # it only ever played its own seat
+        table = [line for line in out.splitlines() if line.startswith(f"{name} ")]
+        assert len(table) == 1 and " 256 " in table[0] and table[0].count("/") >= 4
+        assert (run.parent / "models" / f"{name}.zip").is_file()
+        assert (run.parent / "models" / f"{name}_vecnormalize.pkl").is_file()
 
 
 def test_trained_snapshot_plays_through_the_cli(trained, capsys):
     run, _ = trained
-    final = SnapshotStore(run / "final").path("m0", 1)
-    assert main(["evaluate", "run-to-goal-ants", str(final), "random", "--games", "2", *SHORT]) == 0
-    assert "m0/v00000001 vs random" in capsys.readouterr().out
+    final = SnapshotStore(run / "final").path("agent0-0", 1)
+    argv = ["evaluate", "run-to-goal-ants", str(final), "random", "--games", "2", "--seat-a", "0"]
+    assert main([*argv, *SHORT]) == 0
+    assert "agent0-0/v00000001 vs random" in capsys.readouterr().out
     # a Run to Goal snapshot does not fit Sumo's observations
     assert main(["evaluate", "sumo-ants", str(final), "random", *SHORT]) == 2
     err = _error(capsys)
