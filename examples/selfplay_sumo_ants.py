@@ -98,11 +98,14 @@ def main() -> None:
     # 2. The paper's MLP (2 x 128, separate policy and value nets) on PPO, with the preset.
     model = PPO("MlpPolicy", venv, **algo_kwargs(recipe, "ppo"), seed=args.seed)
 
-    # 3. Self-play: a snapshot every rollout; a few minutes are far shorter than the preset's
-    #    annealing (1M steps), so alpha and the randomization curriculum run over 40% of them.
-    phase = int(0.4 * args.timesteps)
+    # 3. Self-play: a snapshot every rollout; alpha and the randomization curriculum follow the
+    #    preset (over 3M steps: a few minutes stay in the dense, exploration phase).
+    phase = int(recipe["anneal_timesteps"])
     selfplay = SelfPlayCallback(
-        str(snapshots), anneal_timesteps=phase, curriculum_timesteps=phase, delta=recipe["delta"]
+        str(snapshots),
+        anneal_timesteps=phase,
+        curriculum_timesteps=int(recipe["curriculum_timesteps"]),
+        delta=recipe["delta"],
     )
 
     # 4. Measure before training, on a copy kept apart from the training store.
@@ -134,7 +137,10 @@ def main() -> None:
         steps, wins, draws, losses = zip(*history, strict=True)
         curve.plot(steps, wins, label="win rate vs past selves")
         curve.plot(steps, losses, label="loss rate vs past selves")
-    curve.plot([0, phase, args.timesteps], [1, 0, 0], "k--", label="alpha")
+    knee = min(phase, args.timesteps)  # alpha falls linearly to 0 at `phase`, then stays
+    curve.plot(
+        [0, knee, args.timesteps], [1, 1 - knee / phase, 1 - knee / phase], "k--", label="alpha"
+    )
     curve.set_xlabel("timesteps")
     curve.set_ylim(-0.05, 1.05)
     curve.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3, frameon=False)

@@ -901,17 +901,9 @@ def train_in_workers(
     failure: str | None = None
     bar = SelfPlayTrainer._bar(timesteps * len(specs), 0) if progress_bar else None
     try:
-        while len(finished) < workers and failure is None:
-            try:
-                kind, index, payload = messages.get(timeout=0.5)
-            except queue_module.Empty:
-                for i, process in enumerate(processes):  # a worker killed without a word
-                    if i not in finished and process.exitcode not in (None, 0):
-                        failure = (
-                            f"worker {i} (members {', '.join(groups[i])}) died with "
-                            f"exit code {process.exitcode}"
-                        )
-                continue
+
+        def handle(kind: str, index: int, payload: Any) -> str | None:
+            """Act on one worker message; the failure it reports, if any."""
             if kind == "progress":
                 done[index] = payload
                 if bar is not None:
@@ -920,9 +912,37 @@ def train_in_workers(
             elif kind == "done":
                 finished.add(index)
             elif kind == "error":
-                failure = f"worker {index} (members {', '.join(groups[index])}) failed: {payload}"
+                return f"worker {index} (members {', '.join(groups[index])}) failed: {payload}"
             elif kind == "interrupted":
                 raise KeyboardInterrupt
+            return None
+
+        while len(finished) < workers and failure is None:
+            # a dead worker is looked for at every message, not only when the queue is quiet:
+            # the other workers' progress keeps it busy
+            dead = [
+                i
+                for i, process in enumerate(processes)
+                if i not in finished and process.exitcode not in (None, 0)
+            ]
+            if dead:
+                # its own report of the cause may still be in the queue: read that first
+                while failure is None:
+                    try:
+                        failure = handle(*messages.get(timeout=0.2))
+                    except queue_module.Empty:
+                        break
+                i = dead[0]
+                failure = failure or (
+                    f"worker {i} (members {', '.join(groups[i])}) died with "
+                    f"exit code {processes[i].exitcode}"
+                )
+                break
+            try:
+                message = messages.get(timeout=0.5)
+            except queue_module.Empty:
+                continue
+            failure = handle(*message)
     finally:
         if bar is not None:
             bar.close()

@@ -23,9 +23,12 @@ N_ENVS, N_STEPS = 2, 32
 ROLLOUT = N_ENVS * N_STEPS
 ANNEAL = ROLLOUT * 16
 TIMESTEPS = ROLLOUT * 14
+#: the length of a run that is killed or interrupted: it must not finish before the signal
+#: arrives (the trainer's output runs ahead of the test reading it)
+LONG = ROLLOUT * 10_000
 
 
-def _command(run: Path, *extra: str) -> list[str]:
+def _command(run: Path, *extra: str, timesteps: int = TIMESTEPS) -> list[str]:
     return [
         sys.executable,
         "-m",
@@ -35,7 +38,7 @@ def _command(run: Path, *extra: str) -> list[str]:
         "--run-dir",
         str(run),
         "--timesteps",
-        str(TIMESTEPS),
+        str(timesteps),
         "--n-envs",
         str(N_ENVS),
         "--n-steps",
@@ -60,9 +63,14 @@ def _command(run: Path, *extra: str) -> list[str]:
 
 
 def _start(run: Path, *extra: str) -> subprocess.Popen:
+    """A run that is to be killed or interrupted (it would train :data:`LONG` timesteps)."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(
-        _command(run, *extra), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+        _command(run, *extra, timesteps=LONG),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
     )
 
 
