@@ -39,6 +39,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -592,30 +593,28 @@ class SelfPlayTrainer:
             return sum(min(m.num_timesteps, target) for m in self.members)
 
         bar = self._bar(total, done()) if self.progress_bar else None
-        previous = signal.getsignal(signal.SIGTERM)
-        if previous in (signal.SIG_DFL, None):
-            signal.signal(signal.SIGTERM, _raise_interrupt)
         try:
-            while True:
-                pending = [m for m in self.members if m.num_timesteps < target]
-                if not pending:
-                    break
-                for member in pending:
-                    member.train_rollouts(1)
-                    if member.rollouts_since_checkpoint >= self.checkpoint_every:
-                        member.save_checkpoint()
-                    progress = done()
-                    if bar is not None:
-                        bar.n = progress
-                        bar.refresh()
-                    if on_progress is not None:
-                        on_progress(progress, total)
+            with _StopRequest() as stop:
+                while True:
+                    pending = [m for m in self.members if m.num_timesteps < target]
+                    if not pending:
+                        break
+                    for member in pending:
+                        member.train_rollouts(1)
+                        if member.rollouts_since_checkpoint >= self.checkpoint_every:
+                            member.save_checkpoint()
+                        progress = done()
+                        if bar is not None:
+                            bar.n = progress
+                            bar.refresh()
+                        if on_progress is not None:
+                            on_progress(progress, total)
+                        if stop.requested:
+                            raise KeyboardInterrupt(f"signal {stop.requested}")
         except KeyboardInterrupt:
             self.checkpoint()
             raise
         finally:
-            if previous in (signal.SIG_DFL, None):
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
             if bar is not None:
                 bar.close()
         self.checkpoint()
@@ -688,6 +687,43 @@ class SelfPlayTrainer:
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+class _StopRequest:
+    """Ctrl-C (SIGINT) and SIGTERM during :meth:`SelfPlayTrainer.learn`: stop after the
+    current rollout, at a point where a checkpoint is consistent.
+
+    Raising ``KeyboardInterrupt`` from the signal handler, Python's default, can land inside a
+    finalizer or weakref callback (frequent with cached opponents coming and going), where it
+    is printed and dropped and training goes on. A second Ctrl-C stops at once. Handlers are
+    only installed in the main thread, and a SIGTERM handler the caller set is left alone.
+    """
+
+    def __init__(self) -> None:
+        self.requested: int = 0  # the signal number, once one arrived
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopRequest:
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for signum, ours in (
+            (signal.SIGINT, (signal.default_int_handler,)),
+            (signal.SIGTERM, (signal.SIG_DFL, None, _raise_interrupt)),
+        ):
+            previous = signal.getsignal(signum)
+            if previous in ours:
+                self._previous[signum] = previous
+                signal.signal(signum, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt(f"signal {signum}")
+        self.requested = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, previous in self._previous.items():
+            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
 
 
 def prepare_run(
@@ -806,7 +842,7 @@ def evaluate_members(
 
 # ------------------------------------------------------------------------------ workers
 def _worker_main(
-    index: int, names: list[str], options: dict[str, Any], timesteps: int, queue: Any
+    index: int, names: list[str], options: dict[str, Any], timesteps: int, pipe: Any
 ) -> None:
     """One worker process: train ``names`` of the run prepared in ``options["run_dir"]``."""
     torch.set_num_threads(1)
@@ -822,15 +858,15 @@ def _worker_main(
             verbose=options["verbose"],
         ) as trainer:
             trainer.learn(
-                timesteps, on_progress=lambda done, _: queue.put(("progress", index, done))
+                timesteps, on_progress=lambda done, _: pipe.send(("progress", index, done))
             )
             trainer.save_finals()
-        queue.put(("done", index, ""))
+        pipe.send(("done", index, ""))
     except KeyboardInterrupt:
-        queue.put(("interrupted", index, ""))
+        pipe.send(("interrupted", index, ""))
         raise SystemExit(130) from None
     except BaseException as exc:  # reported to the parent, which stops the run
-        queue.put(("error", index, f"{type(exc).__name__}: {exc}"))
+        pipe.send(("error", index, f"{type(exc).__name__}: {exc}"))
         raise SystemExit(1) from None
 
 
@@ -853,7 +889,7 @@ def train_in_workers(
     :return: member name -> final snapshot file
     """
     import multiprocessing as mp
-    import queue as queue_module
+    from multiprocessing.connection import wait
 
     kwargs = dict(trainer_kwargs)
     env_id = _NAMESPACE + _short_id(kwargs["env_id"])
@@ -885,75 +921,95 @@ def train_in_workers(
         "verbose": int(kwargs.get("verbose", 0)),
     }
     ctx = mp.get_context("spawn")
-    messages = ctx.Queue()
+    # one pipe per worker, not a shared queue: a worker killed while writing can only break
+    # its own pipe (a shared queue's lock and stream would stall everyone), and a dead
+    # worker's pipe and process sentinel wake the parent at once
+    pipes = [ctx.Pipe(duplex=False) for _ in groups]
     processes = [
         ctx.Process(
             target=_worker_main,
-            args=(i, group, options, timesteps, messages),
+            args=(i, group, options, timesteps, pipes[i][1]),
             name=f"sb3-selfplay-worker-{i}",
         )
         for i, group in enumerate(groups)
     ]
     for process in processes:
         process.start()
+    readers = {}
+    for i, (reader, writer) in enumerate(pipes):
+        writer.close()  # the worker holds the only write end: its exit closes the pipe
+        readers[i] = reader
     done = [0] * workers
     finished: set[int] = set()
     failure: str | None = None
     bar = SelfPlayTrainer._bar(timesteps * len(specs), 0) if progress_bar else None
+
+    def handle(kind: str, index: int, payload: Any) -> str | None:
+        """Act on one worker message; the failure it reports, if any."""
+        if kind == "progress":
+            done[index] = payload
+            if bar is not None:
+                bar.n = sum(done)
+                bar.refresh()
+        elif kind == "done":
+            finished.add(index)
+        elif kind == "error":
+            return f"worker {index} (members {', '.join(groups[index])}) failed: {payload}"
+        elif kind == "interrupted":
+            raise KeyboardInterrupt
+        return None
+
+    def read(index: int) -> str | None:
+        """Every message waiting in a worker's pipe; the failure it reports, if any."""
+        reader = readers[index]
+        try:
+            while reader.poll():
+                reported = handle(*reader.recv())
+                if reported is not None:
+                    return reported
+        except (EOFError, OSError):  # the worker is gone (mid-message if it was killed)
+            reader.close()
+            del readers[index]
+        return None
+
     try:
-
-        def handle(kind: str, index: int, payload: Any) -> str | None:
-            """Act on one worker message; the failure it reports, if any."""
-            if kind == "progress":
-                done[index] = payload
-                if bar is not None:
-                    bar.n = sum(done)
-                    bar.refresh()
-            elif kind == "done":
-                finished.add(index)
-            elif kind == "error":
-                return f"worker {index} (members {', '.join(groups[index])}) failed: {payload}"
-            elif kind == "interrupted":
-                raise KeyboardInterrupt
-            return None
-
         while len(finished) < workers and failure is None:
-            # a dead worker is looked for at every message, not only when the queue is quiet:
-            # the other workers' progress keeps it busy
-            dead = [
-                i
-                for i, process in enumerate(processes)
-                if i not in finished and process.exitcode not in (None, 0)
-            ]
-            if dead:
-                # its own report of the cause may still be in the queue: read that first
-                while failure is None:
-                    try:
-                        failure = handle(*messages.get(timeout=0.2))
-                    except queue_module.Empty:
-                        break
-                i = dead[0]
-                failure = failure or (
-                    f"worker {i} (members {', '.join(groups[i])}) died with "
-                    f"exit code {processes[i].exitcode}"
-                )
-                break
-            try:
-                message = messages.get(timeout=0.5)
-            except queue_module.Empty:
-                continue
-            failure = handle(*message)
+            ready = set(wait([*readers.values(), *(p.sentinel for p in processes)], timeout=1))
+            for i in list(readers):
+                if readers[i] in ready and failure is None:
+                    failure = read(i)
+            for i, process in enumerate(processes):
+                if failure is None and process.sentinel in ready and i not in finished:
+                    if i in readers:  # its own report of the cause comes first
+                        failure = read(i)
+                    process.join()
+                    if failure is None and i not in finished:
+                        failure = (
+                            f"worker {i} (members {', '.join(groups[i])}) died with "
+                            f"exit code {process.exitcode}"
+                        )
     finally:
         if bar is not None:
             bar.close()
         for process in processes:
             if process.is_alive() and failure is not None:
                 process.terminate()  # SIGTERM: the worker checkpoints, then exits
+        # keep reading while the workers exit: a worker blocks on a full pipe
+        deadline = time.monotonic() + 120
+        while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
+            for i in list(readers):
+                try:
+                    while readers[i].poll():
+                        readers[i].recv()
+                except (EOFError, OSError):
+                    readers.pop(i).close()
+            wait([*readers.values(), *(p.sentinel for p in processes if p.is_alive())], 0.5)
         for process in processes:
-            process.join(timeout=120)
             if process.is_alive():
                 process.kill()
-                process.join()
+            process.join()
+        for reader in readers.values():
+            reader.close()
     if failure is not None:
         raise TrainerError(failure)
     finals = SnapshotStore(run_dir / FINAL)
