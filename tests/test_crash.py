@@ -71,7 +71,14 @@ def _start(run: Path, *extra: str) -> subprocess.Popen:
         stderr=subprocess.STDOUT,
         text=True,
         env=env,
+        # as from a terminal: a test run started in the background (``cmd &``) inherits an
+        # ignored SIGINT, and so would the trainer
+        preexec_fn=_default_sigint,
     )
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _read_until_saves(process: subprocess.Popen, saves: int) -> list[str]:
