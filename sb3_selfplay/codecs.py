@@ -26,6 +26,7 @@ from sb3_selfplay.policies import ReLUEmbedding
 
 __all__ = [
     "ACTIVATION_FUNCTIONS",
+    "ALLOWED_POLICY_KWARGS",
     "FEATURES_EXTRACTORS",
     "POLICY_CLASSES",
     "EncodingError",
@@ -82,10 +83,11 @@ _COMMON_KWARGS = frozenset(
 _RECURRENT_KWARGS = frozenset(
     {"lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm", "lstm_kwargs"}
 )
-_ALLOWED_KWARGS: dict[str, frozenset[str]] = {
+ALLOWED_POLICY_KWARGS: dict[str, frozenset[str]] = {
     "ActorCriticPolicy": _COMMON_KWARGS,
     "RecurrentActorCriticPolicy": _COMMON_KWARGS | _RECURRENT_KWARGS,
 }
+"""The ``policy_kwargs`` keys a snapshot of each policy class may record."""
 
 _MAX_SPACE_ELEMENTS = 2**24
 _SPACE_DTYPES = frozenset(
@@ -372,7 +374,7 @@ def policy_kwargs_from_json(class_name: str, data: Any) -> dict[str, Any]:
     """
     if not isinstance(data, dict):
         raise ValueError("policy_kwargs must be a JSON object")
-    unknown = sorted(set(data) - _ALLOWED_KWARGS[class_name])
+    unknown = sorted(set(data) - ALLOWED_POLICY_KWARGS[class_name])
     if unknown:
         raise ValueError(f"unknown policy kwargs {unknown} for {class_name}")
     kwargs = dict(data)

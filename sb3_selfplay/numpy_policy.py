@@ -42,6 +42,7 @@ from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 
+from sb3_selfplay.codecs import ALLOWED_POLICY_KWARGS
 from sb3_selfplay.policies import ReLUEmbedding
 
 __all__ = [
@@ -321,25 +322,6 @@ def extract_actor(policy: torch.nn.Module) -> NumpyActor | None:
 # --------------------------------------------------------------------------------------------
 # The actor straight from a snapshot's tensors, without building the torch policy
 
-_MLP_KWARGS = frozenset(
-    {
-        "net_arch",
-        "activation_fn",
-        "ortho_init",
-        "use_sde",
-        "log_std_init",
-        "full_std",
-        "use_expln",
-        "squash_output",
-        "features_extractor_class",
-        "features_extractor_kwargs",
-        "share_features_extractor",
-        "normalize_images",
-    }
-)
-_LSTM_KWARGS = frozenset(
-    {"lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm", "lstm_kwargs"}
-)
 _MAX_WIDTH = 2**20
 _EMBEDDING_ALIASES = ("features_extractor", "pi_features_extractor", "vf_features_extractor")
 
@@ -432,9 +414,8 @@ def actor_spec(
     if policy_class not in ("ActorCriticPolicy", "RecurrentActorCriticPolicy"):
         return None
     recurrent = policy_class == "RecurrentActorCriticPolicy"
-    if not isinstance(kwargs, dict) or not set(kwargs) <= (
-        _MLP_KWARGS | _LSTM_KWARGS if recurrent else _MLP_KWARGS
-    ):
+    # the keys a snapshot may record for this class (the codec's allowlist)
+    if not isinstance(kwargs, dict) or not set(kwargs) <= ALLOWED_POLICY_KWARGS[policy_class]:
         return None
     if not isinstance(observation_space, spaces.Box) or not isinstance(action_space, spaces.Box):
         return None
