@@ -101,12 +101,17 @@ def _unit_float(value: str) -> float:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _positive_float(value: str) -> float:
-    """Parse a finite float > 0 (``--learning-rate``)."""
+def _number(value: str) -> float:
+    """Parse a float, or refuse the argument naming what was given."""
     try:
-        number = float(value)
+        return float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+
+
+def _positive_float(value: str) -> float:
+    """Parse a finite float > 0 (``--learning-rate``)."""
+    number = _number(value)
     if not math.isfinite(number) or number <= 0.0:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
     return number
@@ -114,10 +119,7 @@ def _positive_float(value: str) -> float:
 
 def _log_std(value: str) -> float:
     """Parse a log standard deviation in [-5, 2] (``--log-std-init``)."""
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    number = _number(value)
     if not -5.0 <= number <= 2.0:  # std from 0.007 to 7.4 of the unit action range
         raise argparse.ArgumentTypeError(f"must be a number in [-5, 2], got {value}")
     return number
@@ -125,10 +127,7 @@ def _log_std(value: str) -> float:
 
 def _discount(value: str) -> float:
     """Parse a discount factor in (0, 1] (``--gamma``)."""
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    number = _number(value)
     if not 0.0 < number <= 1.0:  # also refuses nan
         raise argparse.ArgumentTypeError(f"must be in (0, 1], got {value}")
     return number

@@ -434,8 +434,6 @@ def _resolve_hyperparams(
             raise TrainerError(f"unknown hyperparameter {key!r}; known: {', '.join(PRESET_KEYS)}")
         if value is not None:
             values[key] = value
-    if values["seats"] not in SEATS:
-        raise TrainerError(f"seats must be one of {list(SEATS)}, got {values['seats']!r}")
     if values["vec_env"] not in ("dummy", "subproc"):
         raise TrainerError(f"vec_env must be 'dummy' or 'subproc', got {values['vec_env']!r}")
     rollout = int(values["n_steps"]) * int(values["n_envs"])
