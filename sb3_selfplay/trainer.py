@@ -957,12 +957,13 @@ def train_in_workers(
             raise KeyboardInterrupt
         return None
 
-    def read(index: int) -> str | None:
-        """Every message waiting in a worker's pipe; the failure it reports, if any."""
+    def read(index: int, act: Callable[..., str | None] = handle) -> str | None:
+        """Every message waiting in a worker's pipe, given to ``act``; the failure it
+        reports, if any. A closed pipe (the worker is gone) is dropped."""
         reader = readers[index]
         try:
             while reader.poll():
-                reported = handle(*reader.recv())
+                reported = act(*reader.recv())
                 if reported is not None:
                     return reported
         except (EOFError, OSError):  # the worker is gone (mid-message if it was killed)
@@ -996,11 +997,7 @@ def train_in_workers(
         deadline = time.monotonic() + 120
         while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
             for i in list(readers):
-                try:
-                    while readers[i].poll():
-                        readers[i].recv()
-                except (EOFError, OSError):
-                    readers.pop(i).close()
+                read(i, act=lambda *_: None)  # discarded: the run is over
             wait([*readers.values(), *(p.sentinel for p in processes if p.is_alive())], 0.5)
         for process in processes:
             if process.is_alive():
