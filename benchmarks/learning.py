@@ -39,7 +39,7 @@ from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E
 from sb3_selfplay.reference import load_reference_agent  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
 from sb3_selfplay.store import SnapshotStore  # noqa: E402
-from sb3_selfplay.trainer import SelfPlayTrainer  # noqa: E402
+from sb3_selfplay.trainer import SelfPlayTrainer, train_in_workers  # noqa: E402
 
 #: the released agent each game is measured against: file name per seat it plays
 RELEASED = {
@@ -70,67 +70,128 @@ def _player(row: dict[str, Any]) -> str | dict[int, str]:
     return player if isinstance(player, str) else {int(k): v for k, v in player.items()}
 
 
-def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
-    """Train for ``args.minutes``; save ``args.checkpoints`` evenly spaced copies."""
-    overrides = json.loads(args.hyperparams) if args.hyperparams else {}
-    trainer = SelfPlayTrainer(
-        args.env_id,
-        out / "run",
-        pool=args.pool,
-        algo=args.algo,
-        hyperparams=overrides,
-        seed=args.seed,
-        progress_bar=False,
-    )
-    game = GAMES[trainer.game][0]
-    # the first member of each seat (pool 1: the learner, or one policy per seat)
-    seated = {}
-    for member in trainer.members:
-        seat = "shared" if member.role is None else game.roles.index(member.role)
-        seated.setdefault(seat, member)
-    bench = SnapshotStore(out / "checkpoints")
-    rows: list[dict[str, Any]] = []
-    budget = args.minutes * 60.0
-    start = time.perf_counter()
+def _seat(role: str | None, game: str) -> str | int:
+    """The seat a member's checkpoints are played in: ``"shared"`` or 0 / 1."""
+    return "shared" if role is None else GAMES[game][0].roles.index(role)
 
-    def keep(k: int) -> None:
-        files = {
-            seat: str(bench.save_model(m.model, name=m.name, **m.tags()).path)
-            for seat, m in seated.items()
-        }
+
+class _Checkpoints:
+    """The rows of ``training.json``: a player file per seat, timesteps, wall time, memory."""
+
+    def __init__(self, out: Path, start: float) -> None:
+        self.out = out
+        self.start = start
+        self.rows: list[dict[str, Any]] = []
+
+    def keep(self, files: dict[str | int, str], steps: list[int], versions: int) -> None:
         current, peak = _rss_mb()
-        steps = [m.num_timesteps for m in seated.values()]
-        rows.append(
+        # workers' peak: the largest resident set of any finished worker so far
+        workers_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        k = len(self.rows)
+        self.rows.append(
             {
                 "checkpoint": k,
                 "timesteps": int(sum(steps)),
                 "timesteps_per_policy": steps,
-                "wall_s": round(time.perf_counter() - start, 1),
+                "wall_s": round(time.perf_counter() - self.start, 1),
                 "player": files.get("shared", files),
-                "snapshot_versions": sum(
-                    len(trainer.store.versions(m.name)) for m in seated.values()
-                ),
+                "snapshot_versions": versions,
                 "rss_mb": round(current, 1),
                 "peak_rss_mb": round(peak, 1),
+                "workers_peak_rss_mb": round(workers_peak, 1),
             }
         )
+        memory = f"rss {current:.0f} MB" + (
+            f", workers' peak {workers_peak:.0f} MB" * bool(workers_peak)
+        )
         print(
-            f"[{rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {sum(steps)} steps, "
-            f"rss {current:.0f} MB",
+            f"[{self.rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {sum(steps)} steps, {memory}",
             flush=True,
         )
-        (out / "training.json").write_text(json.dumps(rows, indent=1))
+        (self.out / "training.json").write_text(json.dumps(self.rows, indent=1))
 
-    keep(0)
+
+def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
+    """Train for ``args.minutes``; keep ``args.checkpoints`` evenly spaced copies.
+
+    With ``args.workers`` > 1 the members train in that many processes
+    (:func:`~sb3_selfplay.trainer.train_in_workers`, as ``sb3-selfplay train --workers``),
+    restarted from the run's checkpoints for each checkpoint interval.
+    """
+    overrides = json.loads(args.hyperparams) if args.hyperparams else {}
+    kwargs = {
+        "env_id": args.env_id,
+        "run_dir": out / "run",
+        "pool": args.pool,
+        "algo": args.algo,
+        "hyperparams": overrides,
+        "seed": args.seed,
+    }
+    trainer = SelfPlayTrainer(**kwargs, progress_bar=False)
+    # the first member of each seat (pool 1: the learner, or one policy per seat)
+    seated: dict[str | int, Any] = {}
+    for member in trainer.members:
+        seated.setdefault(_seat(member.role, trainer.game), member)
+    bench = SnapshotStore(out / "checkpoints")
+    budget = args.minutes * 60.0
+    log = _Checkpoints(out, time.perf_counter())
+
+    def keep_in_process() -> None:
+        files = {
+            seat: str(bench.save_model(m.model, name=m.name, **m.tags()).path)
+            for seat, m in seated.items()
+        }
+        steps = [m.num_timesteps for m in seated.values()]
+        versions = sum(len(trainer.store.versions(m.name)) for m in seated.values())
+        log.keep(files, steps, versions)
+
+    keep_in_process()
+    if args.workers > 1:
+        names = {seat: m.name for seat, m in seated.items()}
+        rollout = trainer.members[0].rollout_size
+        steps = min(m.num_timesteps for m in trainer.members)
+        trainer.close()
+        return _train_in_workers(args, kwargs, names, rollout, steps, budget, log)
     chunk = 10  # rollouts per learn() call; each call ends with a checkpoint of the trainer
     for k in range(1, args.checkpoints + 1):
         deadline = budget * k / args.checkpoints
-        while time.perf_counter() - start < deadline:
+        while time.perf_counter() - log.start < deadline:
             done = min(m.num_timesteps for m in trainer.members)
             trainer.learn(done + chunk * trainer.members[0].rollout_size)
-        keep(k)
+        keep_in_process()
     trainer.close()
-    return rows
+    return log.rows
+
+
+def _train_in_workers(
+    args: argparse.Namespace,
+    kwargs: dict[str, Any],
+    names: dict[str | int, str],
+    rollout: int,
+    steps: int,
+    budget: float,
+    log: _Checkpoints,
+) -> list[dict[str, Any]]:
+    """The checkpoint intervals of :func:`train`, each one or more ``train_in_workers`` calls.
+
+    A call trains to a timestep target, so each interval's target comes from the speed of the
+    previous call (per member); a call that ends early is followed by another.
+    """
+    store = SnapshotStore(Path(kwargs["run_dir"]) / "store")
+    rate = 500.0  # timesteps per second per member: a low first guess, measured from then on
+    finals: dict[str, Path] = {}
+    for k in range(1, args.checkpoints + 1):
+        deadline = budget * k / args.checkpoints
+        while (left := deadline - (time.perf_counter() - log.start)) > 20:
+            target = steps + max(1, round(rate * left / rollout)) * rollout
+            began = time.perf_counter()
+            finals = train_in_workers({**kwargs, "resume": True}, target, args.workers, False)
+            rate = (target - steps) / (time.perf_counter() - began)
+            steps = target
+        files = {seat: str(finals[name]) for seat, name in names.items()}
+        versions = sum(len(store.versions(name)) for name in names.values())
+        log.keep(files, [steps] * len(names), versions)
+    return log.rows
 
 
 def _result(match: MatchResult) -> dict[str, Any]:
@@ -241,7 +302,7 @@ def summary(out: Path, args: argparse.Namespace, results: dict[str, Any]) -> str
         "vs random W/D/L",
         "vs released W/D/L",
         "Elo",
-        "RSS (MB)",
+        "RSS (MB)" if not rows[-1].get("workers_peak_rss_mb") else "RSS (MB): this / workers' peak",
     ]
     table = [
         [
@@ -252,7 +313,8 @@ def summary(out: Path, args: argparse.Namespace, results: dict[str, Any]) -> str
             cell(row, "random"),
             cell(row, "released"),
             f"{row['elo']:.0f}",
-            f"{row['rss_mb']:.0f}",
+            f"{row['rss_mb']:.0f}"
+            + (f" / {row['workers_peak_rss_mb']:.0f}" if row.get("workers_peak_rss_mb") else ""),
         ]
         for row in rows
     ]
@@ -282,6 +344,12 @@ def main() -> None:
         help="JSON overrides of the preset, e.g. '{\"learning_rate\": 1e-3}'",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="train the members in this many processes (at most one per member)",
+    )
     parser.add_argument(
         "--zoo", default=str(default_zoo()), help="folder of the released agent-zoo files"
     )
