@@ -14,6 +14,17 @@ _RADIUS_RANGES = {"ant": (2.5, 4.5), "humanoid": (1.5, 3.5)}
 _START_YAWS = {"ant": (np.pi, np.pi), "humanoid": (0.0, np.pi)}
 
 
+def _weight(value: float, name: str) -> float:
+    weight = float(value)
+    if not (np.isfinite(weight) and weight >= 0.0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return weight
+
+
+def _norm(xy: np.ndarray) -> float:
+    return float(np.sqrt(xy[0] * xy[0] + xy[1] * xy[1]))
+
+
 class SumoGame(TwoPlayerGame):
     """Sumo on a round ring of radius ``R`` resampled every reset.
 
@@ -43,7 +54,18 @@ class SumoGame(TwoPlayerGame):
     :param require_contact: a fall or ring-out only counts as a win after contact.
     :param drop_height: z of the torsos at the start (they drop onto the ring).
     :param iterations: PGS solver iterations.
+    :param approach_reward_weight: weight of ``reward_approach``, the speed at which the two
+        centres of mass close in (m/s); default 0, the paper's reward (the term is then left
+        out of ``info``).
+    :param push_reward_weight: weight of ``reward_push``, the speed of the opponent's centre
+        of mass away from the ring's centre (m/s); default 0 (left out of ``info``).
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
+
+    The two optional terms are not the paper's. They are speeds, so over an episode each sums
+    to a difference of potentials (the start gap minus the end gap, the opponent's end radius
+    minus its start radius, over ``dt``): shaping of that form leaves the game's best policy
+    unchanged (Ng et al., 1999) and pays nothing for drawing a game out; what they add is a
+    signal for the contact and the push that a win needs, which the paper's terms lack.
     """
 
     tracks_contacts = True
@@ -56,6 +78,8 @@ class SumoGame(TwoPlayerGame):
         require_contact: bool = True,
         drop_height: float = 2.5,
         iterations: int = 1000,
+        approach_reward_weight: float = 0.0,
+        push_reward_weight: float = 0.0,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -69,6 +93,8 @@ class SumoGame(TwoPlayerGame):
         self.require_contact = bool(require_contact)
         self.drop_height = float(drop_height)
         self.iterations = int(iterations)
+        self.approach_reward_weight = _weight(approach_reward_weight, "approach_reward_weight")
+        self.push_reward_weight = _weight(push_reward_weight, "push_reward_weight")
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
@@ -142,6 +168,16 @@ class SumoGame(TwoPlayerGame):
         height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
         terms["reward_survive"] = self.survive_reward(height)
         terms["reward_center"] = -self.agents[seat].torso_radius(self.data)
+        if self.approach_reward_weight or self.push_reward_weight:
+            me, other = self.agents[seat], self.agents[1 - seat]
+            my_xy, other_xy = me.com(self.data)[:2], other.com(self.data)[:2]
+            my_before, other_before = self._com_before[seat][:2], self._com_before[1 - seat][:2]
+            if self.approach_reward_weight:
+                closing = _norm(other_before - my_before) - _norm(other_xy - my_xy)
+                terms["reward_approach"] = self.approach_reward_weight * closing / self.dt
+            if self.push_reward_weight:
+                outward = _norm(other_xy) - _norm(other_before)
+                terms["reward_push"] = self.push_reward_weight * outward / self.dt
         return terms
 
     def lost(self, seat: int) -> bool:

@@ -51,6 +51,8 @@ _COMMON: dict[str, Any] = {
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
     "log_std_init": -1.0,
     "snapshot_every": 1,
+    # keyword arguments of the game (reward weights...), passed to every env of the run
+    "game_kwargs": {},
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},
@@ -212,6 +214,7 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     env_kwargs = [f"    delta: {values['delta']}"]
     if spec.role is None:
         env_kwargs.append("    seat: random")
+    env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
     lines = [
         f"sb3_selfplay/{env_id}:",
         f"  n_envs: {values['n_envs']}",

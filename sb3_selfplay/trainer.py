@@ -54,7 +54,7 @@ from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 from .callbacks import SelfPlayCallback
-from .envs import GAMES, SYMMETRIC_ROLES
+from .envs import GAMES, SYMMETRIC_ROLES, make_game
 from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .store import SnapshotStore
@@ -223,6 +223,7 @@ class Member:
             "delta": hyperparams["delta"],
             "opponent": str(store_dir),
             "pool": list(spec.opponents),
+            **hyperparams.get("game_kwargs", {}),
             **game_kwargs,
         }
         if spec.role is None:
@@ -446,7 +447,30 @@ def _resolve_hyperparams(
         )
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
+    _check_game_kwargs(env_id, values["game_kwargs"])
     return values
+
+
+#: game keyword arguments the trainer sets itself (``max_steps``) or schedules (``randomization``)
+_TRAINER_GAME_KWARGS = ("max_steps", "randomization", "render_mode")
+
+
+def _check_game_kwargs(env_id: str, game_kwargs: Any) -> None:
+    """Refuse ``game_kwargs`` that the game would refuse, before any member is built."""
+    if not isinstance(game_kwargs, dict) or not all(isinstance(k, str) for k in game_kwargs):
+        raise TrainerError(f"game_kwargs must be a dict of keyword arguments, got {game_kwargs!r}")
+    taken = sorted(set(game_kwargs) & set(_TRAINER_GAME_KWARGS))
+    if taken:
+        raise TrainerError(
+            f"game_kwargs may not set {taken}: the trainer sets max_steps (its own argument) "
+            "and randomization (the curriculum)"
+        )
+    if game_kwargs:
+        game = ENV_IDS[_short_id(env_id)].game
+        try:
+            make_game(game, parallel=False, **game_kwargs).close()
+        except (TypeError, ValueError) as exc:
+            raise TrainerError(f"game_kwargs {game_kwargs} refused by {game}: {exc}") from exc
 
 
 class SelfPlayTrainer:

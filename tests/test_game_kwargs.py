@@ -1,0 +1,65 @@
+"""The ``game_kwargs`` preset key: game keyword arguments for every env of a run."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sb3_selfplay.presets import preset, zoo_config_text
+from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
+
+TINY = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
+
+
+def _games(trainer):
+    return [env.unwrapped.game for env in trainer.members[0].venv.venv.envs]
+
+
+def test_game_kwargs_reach_every_env_and_survive_a_resume(tmp_path):
+    shaping = {"approach_reward_weight": 0.5, "push_reward_weight": 2.0}
+    hyper = {**TINY, "game_kwargs": shaping}
+    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=hyper) as trainer:
+        assert [g.push_reward_weight for g in _games(trainer)] == [2.0, 2.0]
+        assert [g.approach_reward_weight for g in _games(trainer)] == [0.5, 0.5]
+        trainer.learn(64)
+        rows = [
+            json.loads(line)
+            for line in (tmp_path / "run/logs/m0/progress.jsonl").read_text().splitlines()
+        ]
+        assert rows, "the member logged nothing"
+    recorded = json.loads((tmp_path / "run/run.json").read_text())["hyperparams"]
+    assert recorded["game_kwargs"] == shaping
+    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", resume=True) as resumed:
+        assert [g.push_reward_weight for g in _games(resumed)] == [2.0, 2.0]
+
+
+def test_default_game_kwargs_leave_the_paper_reward():
+    assert preset("SumoAnts-v0")["game_kwargs"] == {}
+    with pytest.raises(AssertionError):  # the default view carries no shaping term
+        assert "push_reward_weight" in zoo_config_text("ppo")
+
+
+@pytest.mark.parametrize(
+    ("game_kwargs", "message"),
+    [
+        ({"push_reward_weight": -1.0}, "push_reward_weight must be a finite number"),
+        ({"no_such_weight": 1.0}, "no_such_weight"),
+        ({"max_steps": 100}, "may not set \\['max_steps'\\]"),
+        ({"randomization": 0.5}, "may not set \\['randomization'\\]"),
+        ([1, 2], "must be a dict"),
+    ],
+)
+def test_bad_game_kwargs_are_refused_before_anything_is_written(tmp_path, game_kwargs, message):
+    with pytest.raises(TrainerError, match=message):
+        SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams={"game_kwargs": game_kwargs})
+    assert not (tmp_path / "run" / "run.json").exists()
+
+
+def test_run_to_goal_refuses_sumo_weights(tmp_path):
+    with pytest.raises(TrainerError, match="refused by run-to-goal-ants"):
+        SelfPlayTrainer(
+            "RunToGoalAnts-v0",
+            tmp_path / "run",
+            hyperparams={"game_kwargs": {"push_reward_weight": 1.0}},
+        )
