@@ -24,7 +24,7 @@ from safetensors.torch import load_file, save_file
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-import sb3_selfplay.store as store_module
+import sb3_selfplay.snapshot_format as format_module
 from sb3_selfplay.codecs import policy_class_name, policy_kwargs_to_json
 from sb3_selfplay.numpy_policy import actor_spec, extract_actor, state_shapes
 from sb3_selfplay.opponents import ENTRY_OVERHEAD_BYTES, FrozenPolicy, OpponentCache
@@ -160,7 +160,7 @@ def constructions(monkeypatch) -> list[str]:
 
 def _eager(monkeypatch) -> None:
     """Make load_snapshot build every policy with torch, as before the direct build."""
-    monkeypatch.setattr(store_module, "actor_spec", lambda *args: None)
+    monkeypatch.setattr(format_module, "actor_spec", lambda *args: None)
 
 
 # ---- the declared architecture is SB3's -----------------------------------------------------
@@ -523,7 +523,7 @@ def test_snapshot_metadata_is_unchanged_by_the_direct_build(tmp_path):
     """The header a direct load reports is the header read_info reports."""
     path = _save(_policy(*COVERED["lstm-paper"]), tmp_path)
     snapshot = load_snapshot(path)
-    assert snapshot.info == store_module.read_info(path)
+    assert snapshot.info == format_module.read_info(path)
     with safe_open(str(path), framework="pt") as handle:
         record = json.loads(handle.metadata()["snapshot"])
     assert snapshot.info.policy_kwargs == record["policy_kwargs"]

@@ -17,7 +17,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-import sb3_selfplay.store as store_module
+import sb3_selfplay.snapshot_format as format_module
 from sb3_selfplay.numpy_policy import extract_actor
 from sb3_selfplay.opponents import FrozenPolicy, OpponentCache
 from sb3_selfplay.policies import lstm_policy_kwargs, mlp_policy_kwargs
@@ -238,8 +238,8 @@ def test_direct_build_matches_predict_before_and_after_the_torch_build(kind, tmp
 
     # the same file built with torch first, as before (numpy actor extracted from it)
     with monkeypatch.context() as patch:
-        patch.setattr(store_module, "actor_spec", lambda *args: None)
-        eager = store_module.load_snapshot(snapshot.info.path)
+        patch.setattr(format_module, "actor_spec", lambda *args: None)
+        eager = format_module.load_snapshot(snapshot.info.path)
     assert eager.policy_built
     np.testing.assert_array_equal(
         _episode(FrozenPolicy(eager, deterministic=True), observations), deterministic
