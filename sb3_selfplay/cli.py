@@ -34,7 +34,8 @@ from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
 from .registration import ENV_IDS
-from .store import SUFFIX, Snapshot, SnapshotError, load_snapshot
+from .snapshot_format import Snapshot, SnapshotError, load_snapshot
+from .store import SUFFIX
 
 __all__ = ["CLIError", "build_parser", "main"]
 
@@ -185,7 +186,7 @@ def _load_player(spec: str, game: str, seat: int | None) -> Any:
     :param game: the game the player will play.
     :param seat: the seat it will take (``None``: either seat).
     :return: the spec itself (``random``, ``zero``), a loaded
-        :class:`~sb3_selfplay.store.Snapshot`, or a reference player.
+        :class:`~sb3_selfplay.snapshot_format.Snapshot`, or a reference player.
     :raises CLIError: for a missing file or a directory.
     :raises SnapshotError: for a corrupt or foreign snapshot file.
     :raises ReferenceFormatError: for a malformed reference parameter file.

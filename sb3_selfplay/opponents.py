@@ -19,9 +19,9 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from sb3_selfplay import store as _store
+from sb3_selfplay import snapshot_format as _format
 from sb3_selfplay.numpy_policy import NumpyActor
-from sb3_selfplay.store import ObsStats, Snapshot, SnapshotError, SnapshotInfo
+from sb3_selfplay.snapshot_format import ObsStats, Snapshot, SnapshotError, SnapshotInfo
 
 __all__ = [
     "DEFAULT_CACHE_BYTES",
@@ -173,10 +173,10 @@ class FrozenPolicy:
     call); the actions are the same up to float32 rounding. Stochastic actions then draw their
     Gaussian noise from :attr:`rng`. Other policies (gSDE, squashed, image inputs...) keep the
     torch path; :attr:`lean` says which one runs. On the numpy path the torch policy is never
-    needed: a snapshot :func:`~sb3_selfplay.store.load_snapshot` loaded without it (the
-    paper's kinds) builds it only when :attr:`policy` is read.
+    needed: a snapshot :func:`~sb3_selfplay.snapshot_format.load_snapshot` loaded without it
+    (the paper's kinds) builds it only when :attr:`policy` is read.
 
-    :param snapshot: a loaded :class:`~sb3_selfplay.store.Snapshot`
+    :param snapshot: a loaded :class:`~sb3_selfplay.snapshot_format.Snapshot`
     :param deterministic: use the distribution's mode instead of sampling
     :param name: display name; default ``"<name>/v<version:08d>"``
     """
@@ -322,8 +322,8 @@ def _lean_forward(snapshot: Snapshot) -> _LeanForward | None:
     """The numpy forward of a snapshot's actor (cached per loaded snapshot), or ``None`` when
     the policy is of a kind :func:`~sb3_selfplay.numpy_policy.extract_actor` does not cover.
 
-    A snapshot :func:`~sb3_selfplay.store.load_snapshot` loaded without its torch policy
-    brings its actor; the torch policy is not built."""
+    A snapshot :func:`~sb3_selfplay.snapshot_format.load_snapshot` loaded without its torch
+    policy brings its actor; the torch policy is not built."""
     if snapshot in _LEAN:
         return _LEAN[snapshot]
     actor = snapshot.actor
@@ -357,8 +357,9 @@ _RECOUNT_EVERY = 64
 """Misses between two recounts of every cached entry's size."""
 
 ENTRY_OVERHEAD_BYTES = 32 * 1024
-"""Bytes counted per cache entry on top of :attr:`~sb3_selfplay.store.Snapshot.nbytes`: the
-Python objects around the arrays (header, spaces, layer lists), measured at 15-40 KB."""
+"""Bytes counted per cache entry on top of
+:attr:`~sb3_selfplay.snapshot_format.Snapshot.nbytes`: the Python objects around the arrays
+(header, spaces, layer lists), measured at 15-40 KB."""
 
 
 class OpponentCache:
@@ -368,13 +369,13 @@ class OpponentCache:
     loaded snapshot, so the same file is read once while it stays in the cache.
 
     The cache is bounded by memory: the least recently used entries are dropped while the
-    entries' bytes (:attr:`~sb3_selfplay.store.Snapshot.nbytes` plus
+    entries' bytes (:attr:`~sb3_selfplay.snapshot_format.Snapshot.nbytes` plus
     :data:`ENTRY_OVERHEAD_BYTES` each) exceed ``max_bytes``, and, when ``max_size`` is given,
     while there are more than ``max_size`` of them. The newest entry is always kept, so a
     snapshot bigger than the whole budget is still served (and cached alone). Snapshots of the
     kinds the numpy path covers are held without their torch policy, unless someone asked for
-    it (:attr:`~sb3_selfplay.store.Snapshot.policy`), which then counts too: at the entry's
-    next use, or at the latest at the next full recount (every 64 misses).
+    it (:attr:`~sb3_selfplay.snapshot_format.Snapshot.policy`), which then counts too: at the
+    entry's next use, or at the latest at the next full recount (every 64 misses).
 
     :param max_size: at most this many loaded snapshots; ``None``: bounded by bytes only
     :param observation_space: if given, every snapshot's observation space must match
@@ -444,7 +445,7 @@ class OpponentCache:
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
-            snapshot = _store.load_snapshot(
+            snapshot = _format.load_snapshot(
                 path,
                 expected_observation_space=self.observation_space,
                 expected_action_space=self.action_space,
@@ -522,9 +523,9 @@ def make_opponent(
     """Build an opponent from a specification.
 
     :param spec: ``"random"``, ``"zero"``, the path of a snapshot file, a loaded
-        :class:`~sb3_selfplay.store.Snapshot`, an object already following :class:`Opponent`,
-        or an object with SB3's ``predict``. (A snapshot *directory* is a source for
-        :class:`~sb3_selfplay.sampling.OpponentSampler`, not a single opponent.)
+        :class:`~sb3_selfplay.snapshot_format.Snapshot`, an object already following
+        :class:`Opponent`, or an object with SB3's ``predict``. (A snapshot *directory* is a
+        source for :class:`~sb3_selfplay.sampling.OpponentSampler`, not a single opponent.)
     :param observation_space: the seat's observation space (snapshots are checked against it)
     :param action_space: the seat's action space
     :param deterministic: for snapshot and ``predict`` opponents
@@ -549,9 +550,9 @@ def make_opponent(
         if path.is_file():
             if cache is not None:
                 snapshot = cache.snapshot(path)
-                _store.check_spaces(snapshot.info, observation_space, action_space)
+                _format.check_spaces(snapshot.info, observation_space, action_space)
             else:
-                snapshot = _store.load_snapshot(
+                snapshot = _format.load_snapshot(
                     path,
                     expected_observation_space=observation_space,
                     expected_action_space=action_space,
@@ -562,7 +563,7 @@ def make_opponent(
             "the path of a snapshot file, or an object with predict()"
         )
     if isinstance(spec, Snapshot):
-        _store.check_spaces(spec.info, observation_space, action_space)
+        _format.check_spaces(spec.info, observation_space, action_space)
         return FrozenPolicy(spec, deterministic=deterministic)
     if isinstance(spec, Opponent):
         return spec

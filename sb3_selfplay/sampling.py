@@ -25,7 +25,8 @@ from gymnasium import spaces
 
 from sb3_selfplay.envs import unit_interval
 from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
-from sb3_selfplay.store import SnapshotError, SnapshotInfo, SnapshotStore, read_info, snapshot_id
+from sb3_selfplay.snapshot_format import SnapshotError, SnapshotInfo, read_info, snapshot_id
+from sb3_selfplay.store import SnapshotStore
 
 __all__ = ["OpponentSampler", "shared_cache", "validate_delta", "validate_pool"]
 

@@ -19,7 +19,7 @@ from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
 from .registration import ENV_IDS, ViewSpec
 from .sampling import OpponentSampler, shared_cache, validate_pool
-from .store import SnapshotInfo, read_info
+from .snapshot_format import SnapshotInfo, read_info
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
 

@@ -47,17 +47,18 @@ def offscreen_rendering() -> None:
 
 @pytest.fixture()
 def counting_loads(monkeypatch) -> list[str]:
-    """Paths passed to ``sb3_selfplay.store.load_snapshot`` during the test, in call order."""
-    import sb3_selfplay.store as store_module
+    """Paths passed to ``sb3_selfplay.snapshot_format.load_snapshot`` during the test, in call
+    order (the calls through the module, as the opponent cache makes them)."""
+    import sb3_selfplay.snapshot_format as format_module
 
     calls: list[str] = []
-    original = store_module.load_snapshot
+    original = format_module.load_snapshot
 
     def counting(path, **kwargs):
         calls.append(os.fspath(path))
         return original(path, **kwargs)
 
-    monkeypatch.setattr(store_module, "load_snapshot", counting)
+    monkeypatch.setattr(format_module, "load_snapshot", counting)
     return calls
 
 
