@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import math
 import sys
 import tempfile
@@ -116,6 +117,17 @@ def _positive_float(value: str) -> float:
     if not math.isfinite(number) or number <= 0.0:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
     return number
+
+
+def _json_object(value: str) -> dict[str, Any]:
+    """Parse a JSON object (``--game-kwargs``)."""
+    try:
+        parsed = json.loads(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {value!r}: {exc}") from None
+    if not isinstance(parsed, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {value!r}")
+    return parsed
 
 
 def _log_std(value: str) -> float:
@@ -340,6 +352,7 @@ _PRESET_FLAGS = {
     "curriculum_timesteps": "curriculum_timesteps",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
+    "game_kwargs": "game_kwargs",
 }
 
 
@@ -771,6 +784,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="symmetric games: one policy for both seats (shared) or one per seat (separate; "
         "the preset's choice for Run to Goal)",
+    )
+    preset_group.add_argument(
+        "--game-kwargs",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="keyword arguments of the game for every env, e.g. '{\"push_reward_weight\": 1}' "
+        "(Sumo's optional shaping terms)",
     )
     preset_group.add_argument(
         "--snapshot-every",

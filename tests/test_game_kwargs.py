@@ -63,3 +63,33 @@ def test_run_to_goal_refuses_sumo_weights(tmp_path):
             tmp_path / "run",
             hyperparams={"game_kwargs": {"push_reward_weight": 1.0}},
         )
+
+
+# ------------------------------------------------------------------------------ the CLI
+TRAIN = ["train", "SumoAnts-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"]
+
+
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [("not json", "expected a JSON object"), ("[1]", "expected a JSON object")],
+)
+def test_cli_refuses_game_kwargs_that_are_not_a_json_object(tmp_path, capsys, value, needle):
+    from sb3_selfplay.cli import main
+
+    assert main([*TRAIN, "--run-dir", str(tmp_path / "r"), "--game-kwargs", value]) == 2
+    err = capsys.readouterr().err
+    assert "--game-kwargs" in err and needle in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_cli_game_kwargs_reach_the_run(tmp_path, capsys):
+    from sb3_selfplay.cli import main
+
+    run = tmp_path / "r"
+    bad = main([*TRAIN, "--run-dir", str(run), "--game-kwargs", '{"push_reward_weight": -2}'])
+    assert bad == 2
+    assert "push_reward_weight must be a finite number" in capsys.readouterr().err
+    args = [*TRAIN, "--run-dir", str(run), "--no-progress-bar", "--eval-games", "1"]
+    assert main([*args, "--game-kwargs", '{"push_reward_weight": 1.5}']) == 0
+    recorded = json.loads((run / "run.json").read_text())["hyperparams"]
+    assert recorded["game_kwargs"] == {"push_reward_weight": 1.5}
