@@ -78,16 +78,22 @@ def _seat(role: str | None, game: str) -> str | int:
 class _Checkpoints:
     """The rows of ``training.json``: a player file per seat, timesteps, wall time, memory."""
 
-    def __init__(self, out: Path, start: float) -> None:
+    def __init__(self, out: Path, start: float, workers: bool) -> None:
         self.out = out
         self.start = start
+        self.workers = workers
         self.rows: list[dict[str, Any]] = []
 
     def keep(self, files: dict[str | int, str], steps: list[int], versions: int) -> None:
         current, peak = _rss_mb()
         # workers' peak: the largest resident set of any finished worker so far
-        workers_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        workers_peak = (
+            resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024 if self.workers else 0.0
+        )
         k = len(self.rows)
+        # no worker has run before the first interval
+        ran = self.workers and k > 0
+        workers_field = {"workers_peak_rss_mb": round(workers_peak, 1)} if ran else {}
         self.rows.append(
             {
                 "checkpoint": k,
@@ -98,12 +104,10 @@ class _Checkpoints:
                 "snapshot_versions": versions,
                 "rss_mb": round(current, 1),
                 "peak_rss_mb": round(peak, 1),
-                "workers_peak_rss_mb": round(workers_peak, 1),
+                **workers_field,
             }
         )
-        memory = f"rss {current:.0f} MB" + (
-            f", workers' peak {workers_peak:.0f} MB" * bool(workers_peak)
-        )
+        memory = f"rss {current:.0f} MB" + (f", workers' peak {workers_peak:.0f} MB" if ran else "")
         print(
             f"[{self.rows[-1]['wall_s']:7.0f} s] checkpoint {k}: {sum(steps)} steps, {memory}",
             flush=True,
@@ -134,7 +138,7 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
         seated.setdefault(_seat(member.role, trainer.game), member)
     bench = SnapshotStore(out / "checkpoints")
     budget = args.minutes * 60.0
-    log = _Checkpoints(out, time.perf_counter())
+    log = _Checkpoints(out, time.perf_counter(), args.workers > 1)
 
     def keep_in_process() -> None:
         files = {
