@@ -59,13 +59,17 @@ class SumoGame(TwoPlayerGame):
         out of ``info``).
     :param push_reward_weight: weight of ``reward_push``, the speed of the opponent's centre
         of mass away from the ring's centre (m/s); default 0 (left out of ``info``).
+    :param gap_cost_weight: weight of ``reward_gap``, minus the distance between the two
+        centres of mass (m), as Run to Goal's ``-|x - g|``; default 0 (left out of ``info``).
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
-    The two optional terms are not the paper's. They are speeds, so over an episode each sums
-    to a difference of potentials (the start gap minus the end gap, the opponent's end radius
-    minus its start radius, over ``dt``): shaping of that form leaves the game's best policy
-    unchanged (Ng et al., 1999) and pays nothing for drawing a game out; what they add is a
-    signal for the contact and the push that a win needs, which the paper's terms lack.
+    The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
+    paper's ``-||xy||`` pays for staying central (measured: with it PPO closed in on a
+    motionless ant within 300k steps; in self-play with ``reward_approach`` alone it had not
+    after 2M; ``benchmarks/sumo_probe.py``, docs/benchmarks.md). The two others are speeds, so
+    over an episode each sums to a difference of potentials (the start gap minus the end gap,
+    the opponent's end radius minus its start radius, over ``dt``): shaping of that form leaves
+    the game's best policy unchanged (Ng et al., 1999) and pays nothing for drawing a game out.
     """
 
     tracks_contacts = True
@@ -80,6 +84,7 @@ class SumoGame(TwoPlayerGame):
         iterations: int = 1000,
         approach_reward_weight: float = 0.0,
         push_reward_weight: float = 0.0,
+        gap_cost_weight: float = 0.0,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -95,6 +100,7 @@ class SumoGame(TwoPlayerGame):
         self.iterations = int(iterations)
         self.approach_reward_weight = _weight(approach_reward_weight, "approach_reward_weight")
         self.push_reward_weight = _weight(push_reward_weight, "push_reward_weight")
+        self.gap_cost_weight = _weight(gap_cost_weight, "gap_cost_weight")
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
@@ -168,13 +174,15 @@ class SumoGame(TwoPlayerGame):
         height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
         terms["reward_survive"] = self.survive_reward(height)
         terms["reward_center"] = -self.agents[seat].torso_radius(self.data)
-        if self.approach_reward_weight or self.push_reward_weight:
+        if self.approach_reward_weight or self.push_reward_weight or self.gap_cost_weight:
             me, other = self.agents[seat], self.agents[1 - seat]
             my_xy, other_xy = me.com(self.data)[:2], other.com(self.data)[:2]
             my_before, other_before = self._com_before[seat][:2], self._com_before[1 - seat][:2]
             if self.approach_reward_weight:
                 closing = _norm(other_before - my_before) - _norm(other_xy - my_xy)
                 terms["reward_approach"] = self.approach_reward_weight * closing / self.dt
+            if self.gap_cost_weight:
+                terms["reward_gap"] = -self.gap_cost_weight * _norm(other_xy - my_xy)
             if self.push_reward_weight:
                 outward = _norm(other_xy) - _norm(other_before)
                 terms["reward_push"] = self.push_reward_weight * outward / self.dt

@@ -20,14 +20,18 @@ def test_default_sumo_reward_has_no_shaping_terms():
     game.reset(seed=0)
     _, _, _, infos = game.step(_random_actions(game, np.random.default_rng(0)))
     for info in infos:
-        assert "reward_approach" not in info and "reward_push" not in info
+        assert not {"reward_approach", "reward_push", "reward_gap"} & set(info)
 
 
 @pytest.mark.parametrize("name", ["sumo-ants", "sumo-humans"])
 def test_shaping_terms_are_the_speeds_and_sum_to_potential_differences(name):
-    approach_w, push_w = 1.5, 2.0
+    approach_w, push_w, gap_w = 1.5, 2.0, 0.5
     game = make_game(
-        name, parallel=False, approach_reward_weight=approach_w, push_reward_weight=push_w
+        name,
+        parallel=False,
+        approach_reward_weight=approach_w,
+        push_reward_weight=push_w,
+        gap_cost_weight=gap_w,
     )
     rng = np.random.default_rng(3)
     game.reset(seed=3)
@@ -49,6 +53,7 @@ def test_shaping_terms_are_the_speeds_and_sum_to_potential_differences(name):
             outward = push_w * (np.linalg.norm(after[other]) - np.linalg.norm(before[other]))
             assert info["reward_approach"] == pytest.approx(closing, abs=1e-9)
             assert info["reward_push"] == pytest.approx(outward / game.dt, abs=1e-9)
+            assert info["reward_gap"] == pytest.approx(-gap_w * gap_after, abs=1e-12)
             terms = [k for k in info if k.startswith("reward_")]
             terms = [k for k in terms if k not in ("reward_dense", "reward_sparse")]
             assert info["reward_dense"] == pytest.approx(sum(info[k] for k in terms))
@@ -85,7 +90,9 @@ def test_pushing_the_opponent_outward_pays_the_pusher_only():
 
 
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
-@pytest.mark.parametrize("kwarg", ["approach_reward_weight", "push_reward_weight"])
+@pytest.mark.parametrize(
+    "kwarg", ["approach_reward_weight", "push_reward_weight", "gap_cost_weight"]
+)
 def test_bad_shaping_weights_are_refused_by_name(kwarg, value):
     with pytest.raises(ValueError, match=kwarg):
         make_game("sumo-ants", parallel=False, **{kwarg: value})
