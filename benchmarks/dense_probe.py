@@ -21,11 +21,10 @@ import time
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
+from _common import preset_ppo
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_selfplay.presets import algo_kwargs, preset
+from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
 GAME = "run-to-goal-ants"
@@ -82,14 +81,7 @@ def main() -> None:
     def make() -> SelfPlayEnv:
         return SelfPlayEnv(GAME, opponent=args.opponent, seat=seat, alpha=1.0, randomization=0.0)
 
-    venv = VecNormalize(
-        DummyVecEnv([make] * int(values["n_envs"])),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=values["gamma"],
-    )
-    model = PPO("MlpPolicy", venv, seed=args.seed, **algo_kwargs(values, "ppo"))
+    model = preset_ppo(make, values, seed=args.seed)
     label = f"seat={args.seat} log_std_init={values['log_std_init']:g}"
     model.learn(args.timesteps, callback=Progress(args.every, label))
 

@@ -20,11 +20,10 @@ import time
 import gymnasium
 import numpy as np
 import torch
-from stable_baselines3 import PPO
+from _common import preset_ppo
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_selfplay.presets import algo_kwargs, preset
+from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
 
@@ -104,14 +103,7 @@ def main() -> None:
         )
         return GapTerm(env, args.gap_weight)
 
-    venv = VecNormalize(
-        DummyVecEnv([make] * int(values["n_envs"])),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=values["gamma"],
-    )
-    model = PPO("MlpPolicy", venv, seed=args.seed, **algo_kwargs(values, "ppo"))
+    model = preset_ppo(make, values, seed=args.seed)
     print(f"gap weight {args.gap_weight}, game kwargs {game_kwargs}, vs {args.opponent}")
     model.learn(args.timesteps, callback=Progress(args.every))
 
