@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ._checks import non_negative
 from .bodies import BODIES
 from .game import WIN_REWARD, GameResult, TwoPlayerGame
 from .scene import PhysicsOptions, Ring, Scene, build_scene
@@ -12,17 +15,6 @@ __all__ = ["SumoGame"]
 
 _RADIUS_RANGES = {"ant": (2.5, 4.5), "humanoid": (1.5, 3.5)}
 _START_YAWS = {"ant": (np.pi, np.pi), "humanoid": (0.0, np.pi)}
-
-
-def _weight(value: float, name: str) -> float:
-    weight = float(value)
-    if not (np.isfinite(weight) and weight >= 0.0):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return weight
-
-
-def _norm(xy: np.ndarray) -> float:
-    return float(np.sqrt(xy[0] * xy[0] + xy[1] * xy[1]))
 
 
 class SumoGame(TwoPlayerGame):
@@ -98,9 +90,9 @@ class SumoGame(TwoPlayerGame):
         self.require_contact = bool(require_contact)
         self.drop_height = float(drop_height)
         self.iterations = int(iterations)
-        self.approach_reward_weight = _weight(approach_reward_weight, "approach_reward_weight")
-        self.push_reward_weight = _weight(push_reward_weight, "push_reward_weight")
-        self.gap_cost_weight = _weight(gap_cost_weight, "gap_cost_weight")
+        self.approach_reward_weight = non_negative(approach_reward_weight, "approach_reward_weight")
+        self.push_reward_weight = non_negative(push_reward_weight, "push_reward_weight")
+        self.gap_cost_weight = non_negative(gap_cost_weight, "gap_cost_weight")
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
@@ -178,13 +170,14 @@ class SumoGame(TwoPlayerGame):
             me, other = self.agents[seat], self.agents[1 - seat]
             my_xy, other_xy = me.com(self.data)[:2], other.com(self.data)[:2]
             my_before, other_before = self._com_before[seat][:2], self._com_before[1 - seat][:2]
+            gap = math.hypot(*(other_xy - my_xy))
             if self.approach_reward_weight:
-                closing = _norm(other_before - my_before) - _norm(other_xy - my_xy)
+                closing = math.hypot(*(other_before - my_before)) - gap
                 terms["reward_approach"] = self.approach_reward_weight * closing / self.dt
             if self.gap_cost_weight:
-                terms["reward_gap"] = -self.gap_cost_weight * _norm(other_xy - my_xy)
+                terms["reward_gap"] = -self.gap_cost_weight * gap
             if self.push_reward_weight:
-                outward = _norm(other_xy) - _norm(other_before)
+                outward = math.hypot(*other_xy) - math.hypot(*other_before)
                 terms["reward_push"] = self.push_reward_weight * outward / self.dt
         return terms
 
