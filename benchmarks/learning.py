@@ -39,7 +39,7 @@ from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E
 from sb3_selfplay.reference import load_reference_agent  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
 from sb3_selfplay.store import SnapshotStore  # noqa: E402
-from sb3_selfplay.trainer import SelfPlayTrainer, train_in_workers  # noqa: E402
+from sb3_selfplay.trainer import STORE, SelfPlayTrainer, train_in_workers  # noqa: E402
 
 #: the released agent each game is measured against: file name per seat it plays
 RELEASED = {
@@ -181,7 +181,7 @@ def _train_in_workers(
     A call trains to a timestep target, so each interval's target comes from the speed of the
     previous call (per member); a call that ends early is followed by another.
     """
-    store = SnapshotStore(Path(kwargs["run_dir"]) / "store")
+    store = SnapshotStore(Path(kwargs["run_dir"]) / STORE)
     rate = 500.0  # timesteps per second per member: a low first guess, measured from then on
     finals: dict[str, Path] = {}
     for k in range(1, args.checkpoints + 1):

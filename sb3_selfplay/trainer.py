@@ -451,8 +451,12 @@ def _resolve_hyperparams(
     return values
 
 
-#: game keyword arguments the trainer sets itself (``max_steps``) or schedules (``randomization``)
-_TRAINER_GAME_KWARGS = ("max_steps", "randomization", "render_mode")
+#: game keyword arguments the trainer sets itself, and why
+_TRAINER_GAME_KWARGS = {
+    "max_steps": "the trainer's own max_steps argument",
+    "randomization": "the curriculum",
+    "render_mode": "training does not render",
+}
 
 
 def _check_game_kwargs(env_id: str, game_kwargs: Any) -> None:
@@ -461,10 +465,8 @@ def _check_game_kwargs(env_id: str, game_kwargs: Any) -> None:
         raise TrainerError(f"game_kwargs must be a dict of keyword arguments, got {game_kwargs!r}")
     taken = sorted(set(game_kwargs) & set(_TRAINER_GAME_KWARGS))
     if taken:
-        raise TrainerError(
-            f"game_kwargs may not set {taken}: the trainer sets max_steps (its own argument) "
-            "and randomization (the curriculum)"
-        )
+        why = "; ".join(f"{key}: {_TRAINER_GAME_KWARGS[key]}" for key in taken)
+        raise TrainerError(f"game_kwargs may not set {taken} ({why})")
     if game_kwargs:
         game = ENV_IDS[_short_id(env_id)].game
         try:
