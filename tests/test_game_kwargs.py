@@ -36,8 +36,8 @@ def test_game_kwargs_reach_every_env_and_survive_a_resume(tmp_path):
 
 def test_default_game_kwargs_leave_the_paper_reward():
     assert preset("SumoAnts-v0")["game_kwargs"] == {}
-    with pytest.raises(AssertionError):  # the default view carries no shaping term
-        assert "push_reward_weight" in zoo_config_text("ppo")
+    # the default rl-zoo3 entries carry no shaping term
+    assert "push_reward_weight" not in zoo_config_text("ppo")
 
 
 @pytest.mark.parametrize(
