@@ -1,7 +1,8 @@
 """Probe: does PPO learn to close in on a motionless ant in Sumo Ants from a dense reward?
 
 The learner trains against a fixed opponent (default ``zero``) in a world without randomization,
-with the preset's PPO settings, on the paper's exploration reward (alpha = 1) plus, optionally,
+with the preset's PPO settings, on the paper's exploration reward (``--alpha``, default 1: the
+dense reward alone; below 1 mixed with the sparse win/loss reward) plus, optionally,
 a static term ``-w * gap`` (the distance between the two centres of mass, as Run to Goal's
 ``-|x - g|``) and the game's optional speed terms (``--game-kwargs``). Every ``--every``
 timesteps it prints, over the last 40 finished episodes: the mean closest gap, how many touched
@@ -85,6 +86,9 @@ def main() -> None:
     parser.add_argument("--gap-weight", type=float, default=0.0)
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
+    parser.add_argument(
+        "--alpha", type=float, default=1.0, help="exploration weight (1: dense reward only)"
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -97,14 +101,17 @@ def main() -> None:
             "sumo-ants",
             opponent=args.opponent,
             seat="random",
-            alpha=1.0,
+            alpha=args.alpha,
             randomization=0.0,
             **game_kwargs,
         )
         return GapTerm(env, args.gap_weight)
 
     model = preset_ppo(make, values, seed=args.seed)
-    print(f"gap weight {args.gap_weight}, game kwargs {game_kwargs}, vs {args.opponent}")
+    print(
+        f"gap weight {args.gap_weight}, game kwargs {game_kwargs}, alpha {args.alpha},"
+        f" vs {args.opponent}"
+    )
     model.learn(args.timesteps, callback=Progress(args.every))
 
 

@@ -353,6 +353,7 @@ _PRESET_FLAGS = {
     "snapshot_every": "snapshot_every",
     "seats": "seats",
     "game_kwargs": "game_kwargs",
+    "fixed_opponents": "fixed_opponents",
 }
 
 
@@ -792,6 +793,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSON",
         help="keyword arguments of the game for every env, e.g. '{\"push_reward_weight\": 1}' "
         "(Sumo's optional shaping terms)",
+    )
+    preset_group.add_argument(
+        "--fixed-opponents",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="built-in players mixed into the opponent draw, name -> share of episodes, e.g. "
+        "'{\"zero\": 0.1}' (default none: the paper's sampling of the history)",
     )
     preset_group.add_argument(
         "--snapshot-every",

@@ -14,6 +14,7 @@ timesteps of this smaller scale.
 from __future__ import annotations
 
 import copy
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,8 @@ _COMMON: dict[str, Any] = {
     "snapshot_every": 1,
     # keyword arguments of the game (reward weights...), passed to every env of the run
     "game_kwargs": {},
+    # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
+    "fixed_opponents": {},
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},
@@ -215,6 +218,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     if spec.role is None:
         env_kwargs.append("    seat: random")
     env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
+    if values["fixed_opponents"]:
+        env_kwargs.append(f"    fixed_opponents: {json.dumps(values['fixed_opponents'])}")
     lines = [
         f"sb3_selfplay/{env_id}:",
         f"  n_envs: {values['n_envs']}",

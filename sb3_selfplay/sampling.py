@@ -16,7 +16,7 @@ import os
 import time
 import warnings
 import weakref
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,14 @@ from sb3_selfplay.opponents import Opponent, OpponentCache, make_opponent
 from sb3_selfplay.snapshot_format import SnapshotError, SnapshotInfo, read_info, snapshot_id
 from sb3_selfplay.store import SnapshotStore
 
-__all__ = ["OpponentSampler", "shared_cache", "validate_delta", "validate_pool"]
+__all__ = [
+    "FIXED_OPPONENTS",
+    "OpponentSampler",
+    "shared_cache",
+    "validate_delta",
+    "validate_fixed_opponents",
+    "validate_pool",
+]
 
 _logger = logging.getLogger(__name__)
 
@@ -85,6 +92,41 @@ def validate_delta(delta: float) -> float:
     :raises ValueError: unless ``0 <= delta <= 1``
     """
     return unit_interval(delta, "delta", hint="1 = latest snapshot only, 0 = whole history")
+
+
+#: the built-in players a sampler can mix in (see ``fixed_opponents`` of :class:`OpponentSampler`)
+FIXED_OPPONENTS = ("zero", "random")
+
+
+def validate_fixed_opponents(shares: Mapping[str, float] | None) -> dict[str, float]:
+    """Check a mix of built-in opponents: name -> share of the episodes it plays.
+
+    :param shares: e.g. ``{"zero": 0.1}``; ``None`` or ``{}``: none (the paper's sampling)
+    :return: the shares as floats (zero shares dropped)
+    :raises TypeError: unless a mapping of names to numbers
+    :raises ValueError: for a name not in :data:`FIXED_OPPONENTS`, a share outside [0, 1], or
+        shares summing to more than 1
+    """
+    if shares is None:
+        return {}
+    if not isinstance(shares, Mapping):
+        raise TypeError(
+            f"fixed_opponents must map opponent names to shares, e.g. {{'zero': 0.1}}, "
+            f"got {shares!r}"
+        )
+    checked: dict[str, float] = {}
+    for name, share in shares.items():
+        if name not in FIXED_OPPONENTS:
+            raise ValueError(
+                f"fixed_opponents: unknown opponent {name!r}; expected one of "
+                f"{list(FIXED_OPPONENTS)}"
+            )
+        value = unit_interval(share, f"fixed_opponents[{name!r}]", hint="a share of episodes")
+        if value > 0:
+            checked[name] = value
+    if sum(checked.values()) > 1:
+        raise ValueError(f"fixed_opponents: the shares sum to more than 1: {dict(shares)}")
+    return checked
 
 
 def validate_pool(names: Iterable[str] | None) -> list[str] | None:
@@ -151,6 +193,10 @@ class OpponentSampler:
         (``None``: do not check)
     :param cache: load snapshots through this cache (e.g. :func:`shared_cache`) instead of an
         own one of ``cache_size``
+    :param fixed_opponents: built-in players mixed into the draw, name -> share of episodes
+        (e.g. ``{"zero": 0.1}``: one episode in ten against a motionless body, whatever the
+        store holds); default none, the paper's sampling. See
+        :func:`validate_fixed_opponents`.
     """
 
     def __init__(
@@ -167,8 +213,10 @@ class OpponentSampler:
         seed: int | None = None,
         game: str | None = None,
         cache: OpponentCache | None = None,
+        fixed_opponents: Mapping[str, float] | None = None,
     ) -> None:
         self.store = SnapshotStore(root)
+        self.fixed_opponents = validate_fixed_opponents(fixed_opponents)
         self.game = game
         _refuse_member_folder(self.store.root)
         self._delta = validate_delta(delta)
@@ -192,6 +240,10 @@ class OpponentSampler:
             )
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"OpponentSampler: invalid initial_opponent: {exc}") from exc
+        self._fixed_players: dict[str, Opponent] = {
+            name: make_opponent(name, observation_space, action_space, seed=seed)
+            for name in self.fixed_opponents
+        }
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
         self._roles: dict[str, str | None] = {}  # path -> role recorded in its header
@@ -308,6 +360,10 @@ class OpponentSampler:
             are named ``"<member>/v<version:08d>"``
         """
         rng = self._rng if rng is None else rng
+        if self.fixed_opponents:  # no draw without them: the paper's sampling stays as it was
+            fixed = self._draw_fixed(rng)
+            if fixed is not None:
+                return fixed
         while True:
             pool = self.pool(role)
             if not pool:
@@ -335,6 +391,15 @@ class OpponentSampler:
             self.last_opponent_timestep = opponent.info.timestep
             self.last_opponent_path = path
             return opponent
+
+    def _draw_fixed(self, rng: np.random.Generator) -> Opponent | None:
+        """The built-in player of this episode, or ``None`` (with the remaining share)."""
+        u = float(rng.random())
+        for name, share in self.fixed_opponents.items():
+            if u < share:
+                return self._played(self._fixed_players[name])
+            u -= share
+        return None
 
     def _skip_unusable(self, path: Path, exc: BaseException) -> None:
         """Never draw ``path`` again, with one warning naming it and the cause."""
@@ -426,9 +491,13 @@ class OpponentSampler:
                 where,
                 self.initial_opponent.name,
             )
-        self.last_opponent_name = self.initial_opponent.name
+        return self._played(self.initial_opponent)
+
+    def _played(self, opponent: Opponent) -> Opponent:
+        """Record a player that is not a snapshot as the last one drawn."""
+        self.last_opponent_name = opponent.name
         self.last_opponent_member = None
         self.last_opponent_version = None
         self.last_opponent_timestep = None
         self.last_opponent_path = None
-        return self.initial_opponent
+        return opponent

@@ -57,6 +57,7 @@ from .callbacks import SelfPlayCallback
 from .envs import GAMES, SYMMETRIC_ROLES, make_game
 from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
+from .sampling import validate_fixed_opponents
 from .store import SnapshotStore
 from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
 
@@ -223,6 +224,7 @@ class Member:
             "delta": hyperparams["delta"],
             "opponent": str(store_dir),
             "pool": list(spec.opponents),
+            "fixed_opponents": hyperparams.get("fixed_opponents", {}),
             **hyperparams.get("game_kwargs", {}),
             **game_kwargs,
         }
@@ -448,6 +450,10 @@ def _resolve_hyperparams(
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])
+    try:
+        values["fixed_opponents"] = validate_fixed_opponents(values["fixed_opponents"])
+    except (TypeError, ValueError) as exc:
+        raise TrainerError(str(exc)) from exc
     return values
 
 

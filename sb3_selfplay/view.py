@@ -18,7 +18,7 @@ import numpy as np
 from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
 from .registration import ENV_IDS, ViewSpec
-from .sampling import OpponentSampler, shared_cache, validate_pool
+from .sampling import OpponentSampler, shared_cache, validate_fixed_opponents, validate_pool
 from .snapshot_format import SnapshotInfo, read_info
 
 __all__ = ["ENV_IDS", "SelfPlayEnv", "ViewSpec"]
@@ -58,6 +58,10 @@ class SelfPlayEnv(gymnasium.Env):
         views of one process share one cache, the sum of their sizes); default ``None``: as many
         as the shared cache's byte budget holds (128 MiB per process, hundreds of versions; see
         :data:`~sb3_selfplay.opponents.DEFAULT_CACHE_BYTES`).
+    :param fixed_opponents: built-in players mixed into the draw from a snapshot directory, name
+        -> share of episodes (``{"zero": 0.1}``: one episode in ten against a motionless body);
+        default none, the paper's sampling. Used whenever the opponent is a snapshot directory
+        (also one set later by a callback).
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
     """
@@ -78,6 +82,7 @@ class SelfPlayEnv(gymnasium.Env):
         pool: list[str] | None = None,
         opponent_deterministic: bool = False,
         cache_size: int | None = None,
+        fixed_opponents: dict[str, float] | None = None,
         **game_kwargs: Any,
     ) -> None:
         self.game: TwoPlayerGame = make_game(
@@ -106,6 +111,7 @@ class SelfPlayEnv(gymnasium.Env):
             )
         self.opponent_deterministic = bool(opponent_deterministic)
         self.cache_size = None if cache_size is None else int(cache_size)
+        self.fixed_opponents = validate_fixed_opponents(fixed_opponents)
         self._sampler: OpponentSampler | None = None
         self._fixed_opponent: Opponent | None = None
         self.opponent: Opponent | None = None
@@ -154,6 +160,7 @@ class SelfPlayEnv(gymnasium.Env):
                 deterministic=self.opponent_deterministic,
                 game=self.game.name,
                 cache=shared_cache(self, self.cache_size, obs_space, act_space),
+                fixed_opponents=self.fixed_opponents,
             )
             self._fixed_opponent = None
         else:
