@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from _common import (
     Stopwatch,
@@ -56,16 +57,19 @@ from _common import (
     text_table,
     today,
 )
+from gymnasium import spaces
 from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 import sb3_selfplay  # noqa: F401  (registers the ids)
 from sb3_selfplay.callbacks import SelfPlayCallback
 from sb3_selfplay.opponents import FrozenPolicy
 from sb3_selfplay.policies import lstm_policy_kwargs, mlp_policy_kwargs
+from sb3_selfplay.sampling import OpponentSampler
 from sb3_selfplay.store import SnapshotStore
 
 TARGET = 0.9
@@ -215,6 +219,42 @@ def bench_forward(args: argparse.Namespace) -> list[list[str]]:
             t, n = median(result["torch"]), median(result["numpy"])
             rows.append([f"{game}/{algo}", f"{t:.0f}", f"{n:.1f}", f"{t / n:.1f}x"])
             env.close()
+    return rows
+
+
+def bench_sampling(counts: tuple[int, ...] = (10, 100, 1000)) -> list[list[str]]:
+    """µs per ``OpponentSampler.sample`` (an episode start) against the versions in the store.
+
+    The policy is tiny so that every version stays in the opponent cache: what is timed is the
+    sampling itself (listing, filtering, the draw), not loading files. A long run adds a
+    version every rollout, so this should not grow with the history.
+    """
+    obs_space = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+    act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 3e-4, net_arch=[4])
+    rows, first = [], None
+    with tempfile.TemporaryDirectory(prefix="selfplay_sampling_") as folder:
+        store, saved = SnapshotStore(folder), 0
+        for count in counts:
+            while saved < count:
+                saved += 1
+                store.save(policy, timestep=saved, name="main")
+            old = time.time_ns() - 10**10  # older than the sampler's racy-listing window
+            for path in (Path(folder) / "main", Path(folder)):
+                os.utime(path, ns=(old, old))
+            sampler = OpponentSampler(
+                folder, delta=0.0, observation_space=obs_space, action_space=act_space
+            )
+            rng = np.random.default_rng(0)
+            for _ in range(3 * count):  # load every version into the cache
+                sampler.sample(rng)
+            draws = 2000
+            with Stopwatch() as watch:
+                for _ in range(draws):
+                    sampler.sample(rng)
+            micros = watch.seconds / draws * 1e6
+            first = micros if first is None else first
+            rows.append([str(count), f"{micros:.0f}", f"{micros / first:.2f}"])
     return rows
 
 
@@ -434,6 +474,10 @@ def main(argv: list[str] | None = None) -> int:
         fheader = ["policy", "torch µs/act", "numpy µs/act", "speed-up"]
         print("\n" + text_table(fheader, forward))
         sections.append(("Frozen opponent forward (FrozenPolicy.act)", fheader, forward))
+    sampling = bench_sampling()
+    pheader = ["versions in the store", "µs per sample()", f"over {sampling[0][0]} versions"]
+    print("\n" + text_table(pheader, sampling))
+    sections.append(("Opponent sampling at an episode start", pheader, sampling))
     sizes = snapshot_sizes(args)
     sheader = ["policy", "parameters", "snapshot on disk"]
     print("\n" + text_table(sheader, sizes))

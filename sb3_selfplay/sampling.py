@@ -11,6 +11,7 @@ seat of that role, so a kicker's snapshot never ends up in goal.
 
 from __future__ import annotations
 
+import bisect
 import logging
 import os
 import time
@@ -247,8 +248,10 @@ class OpponentSampler:
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
         self._roles: dict[str, str | None] = {}  # path -> role recorded in its header
+        self._role_counts: dict[str, int] = {}  # role -> files recorded with it
         self._warned_role: set[str] = set()
         self._listings: dict[Path, tuple[int, Any]] = {}
+        self._usable_cache: dict[tuple[str, str | None], tuple[list[int], tuple, list[int]]] = {}
         self._logged_empty = False
         self._warned_missing = False
         self.last_opponent_name: str | None = None
@@ -283,17 +286,40 @@ class OpponentSampler:
             role are left out (``None``: no role filter)
         :return: member name -> versions, only members with at least one usable version
         """
+        return {member: list(versions) for member, versions in self._pool(role).items()}
+
+    def _pool(self, role: str | None) -> dict[str, list[int]]:
+        """:meth:`pool` without copies: the lists are the sampler's own (do not modify)."""
         members = self._member_folders() if self.names is None else self.names
         pool = {}
         for member in members:
-            versions = [
-                version
-                for version in self._listed_versions(member)
-                if self._usable(str(self.store.path(member, version)), role)
-            ]
+            versions = self._usable_versions(member, role)
             if versions:
-                pool[member] = list(versions)
+                pool[member] = versions
         return pool
+
+    def _usable_versions(self, member: str, role: str | None) -> list[int]:
+        """The member's listed versions that :meth:`_usable` lets through for ``role``.
+
+        Filtering checks every version, so with the thousands of versions of a long run it
+        would cost milliseconds at every reset; the result is kept until the listing changes,
+        a file is found bad, or a file is found to be of another role (all only grow).
+        """
+        listed = self._listed_versions(member)
+        others = 0  # files known to be of a role other than ``role``
+        if role is not None:
+            others = sum(self._role_counts.values()) - self._role_counts.get(role, 0)
+        stamp = (len(self._bad), others)
+        cached = self._usable_cache.get((member, role))
+        if cached is not None and cached[1] == stamp and cached[0] == listed:
+            return cached[2]
+        usable = [
+            version
+            for version in listed
+            if self._usable(str(self.store.path(member, version)), role)
+        ]
+        self._usable_cache[(member, role)] = (listed, stamp, usable)
+        return usable
 
     def _listing(self, folder: Path, list_now: Any) -> Any:
         """``list_now()`` for ``folder``, cached while the folder's mtime stays the same.
@@ -347,8 +373,7 @@ class OpponentSampler:
         :param versions: a member's usable versions, ascending
         :return: the drawable subset
         """
-        threshold = self._delta * versions[-1]
-        return [version for version in versions if version >= threshold]
+        return versions[bisect.bisect_left(versions, self._delta * versions[-1]) :]
 
     def sample(self, rng: np.random.Generator | None = None, role: str | None = None) -> Opponent:
         """Draw the opponent for the next episode.
@@ -365,7 +390,7 @@ class OpponentSampler:
             if fixed is not None:
                 return fixed
         while True:
-            pool = self.pool(role)
+            pool = self._pool(role)
             if not pool:
                 self._warn_missing_members()
                 return self._initial()
@@ -441,6 +466,8 @@ class OpponentSampler:
                 )
                 return False
             self._roles[key] = info.role
+            if info.role is not None:
+                self._role_counts[info.role] = self._role_counts.get(info.role, 0) + 1
         recorded = self._roles[key]
         if role is None or recorded is None or recorded == role:
             return True

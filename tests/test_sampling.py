@@ -193,3 +193,29 @@ def test_delta_is_validated(tmp_path):
         sampler.delta = 2
     with pytest.raises(ValueError, match=r"initial_opponent.*'nobody'"):
         _sampler(tmp_path, initial_opponent="nobody")
+
+
+def test_the_usable_versions_are_filtered_once_per_change_of_the_store(tmp_path, monkeypatch):
+    # filtering every version at every reset would cost milliseconds in a long run
+    store = _fill(tmp_path, 50)
+    sampler = _sampler(tmp_path, delta=0.0)
+    checked: list[str] = []
+    usable = sampler._usable
+
+    def counting(path: str, role: str | None) -> bool:
+        checked.append(path)
+        return usable(path, role)
+
+    monkeypatch.setattr(sampler, "_usable", counting)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        sampler.sample(rng)
+    assert len(checked) == 50  # once, not once per draw
+    store.save(_policy(), timestep=51_000, name="main")
+    drawn = {sampler.sample(rng).name for _ in range(400)}
+    assert len(checked) == 50 + 51
+    assert "main/v00000051" in drawn  # a new version is drawn at once
+    (tmp_path / "main" / "v00000051.safetensors").write_bytes(b"not a snapshot")
+    with pytest.warns(UserWarning, match="v00000051"):
+        drawn = {sampler.sample(rng).name for _ in range(400)}
+    assert "main/v00000051" not in drawn  # a file found bad is filtered out from then on
