@@ -344,6 +344,7 @@ _PRESET_FLAGS = {
     "batch_size": "batch_size",
     "n_epochs": "n_epochs",
     "learning_rate": "learning_rate",
+    "target_kl": "target_kl",
     "gamma": "gamma",
     "width": "width",
     "log_std_init": "log_std_init",
@@ -751,6 +752,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="epochs per update (paper: 6 MLP, 3 LSTM)",
     )
     preset_group.add_argument("--learning-rate", type=_positive_float, default=None)
+    preset_group.add_argument(
+        "--target-kl",
+        type=_positive_float,
+        default=None,
+        help="stop an update's epochs once the KL to the rollout's policy passes 1.5 x this "
+        "(SB3's target_kl; default: the preset's)",
+    )
     preset_group.add_argument(
         "--gamma", type=_discount, default=None, help="discount in (0, 1] (paper: 0.995)"
     )

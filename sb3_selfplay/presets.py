@@ -48,6 +48,9 @@ _COMMON: dict[str, Any] = {
     "ent_coef": 0.0,
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
+    # PPO's early stop of an update's epochs once the KL to the rollout's policy passes
+    # 1.5 x this (SB3's target_kl); None: all epochs. See docs/hyperparameters.md
+    "target_kl": None,
     "width": 128,
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
     "log_std_init": -1.0,
@@ -168,6 +171,8 @@ def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
     :return: keyword arguments for ``PPO(policy, env, **kwargs)``
     """
     kwargs = {key: values[key] for key in _ALGO_KEYS}
+    target_kl = values.get("target_kl")
+    kwargs["target_kl"] = None if target_kl is None else float(target_kl)
     kwargs.update(
         n_steps=int(kwargs["n_steps"]),
         batch_size=int(kwargs["batch_size"]),
@@ -234,6 +239,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     lines.append(f"  learning_rate: !!float {values['learning_rate']:g}")
     for key in ("gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm"):
         lines.append(f"  {key}: {values[key]}")
+    if values["target_kl"] is not None:
+        lines.append(f"  target_kl: {values['target_kl']}")
     lines += [
         f"  policy_kwargs: {kwargs}",
         "  callback:",

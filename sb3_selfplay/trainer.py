@@ -447,6 +447,11 @@ def _resolve_hyperparams(
             f"batch_size {values['batch_size']} exceeds the rollout size "
             f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})"
         )
+    target_kl = values["target_kl"]
+    if target_kl is not None and not (
+        isinstance(target_kl, (int, float)) and not isinstance(target_kl, bool) and target_kl > 0
+    ):
+        raise TrainerError(f"target_kl must be a number > 0 or None, got {target_kl!r}")
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])

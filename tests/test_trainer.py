@@ -243,6 +243,31 @@ def test_initial_policy_std_comes_from_the_preset(tmp_path, algo):
         np.testing.assert_allclose(log_std, np.full(8, expected, dtype=np.float32))
 
 
+@pytest.mark.parametrize("algo", ["ppo", "recurrentppo"])
+def test_target_kl_reaches_the_algorithm_and_stops_an_update_early(tmp_path, algo):
+    hyperparams = {**TINY, "target_kl": 1e-9, "n_epochs": 4, "learning_rate": 1e-2}
+    if algo == "recurrentppo":
+        hyperparams.update(n_steps=32, batch_size=32)
+    with SelfPlayTrainer(
+        "SumoAnts-v0", tmp_path / "run", algo=algo, hyperparams=hyperparams, max_steps=16
+    ) as trainer:
+        model = trainer.members[0].model
+        assert model.target_kl == 1e-9
+        trainer.learn(64)
+        bounded = (model.num_timesteps, model._n_updates)
+    plain = {**hyperparams, "target_kl": None}
+    with SelfPlayTrainer(
+        "SumoAnts-v0", tmp_path / "plain", algo=algo, hyperparams=plain, max_steps=16
+    ) as trainer:
+        model = trainer.members[0].model
+        assert model.target_kl is None  # the preset: every epoch
+        trainer.learn(64)
+        # the same samples; SB3 counts the epochs it began, and the bound stops them early
+        assert model.num_timesteps == bounded[0] and bounded[1] < model._n_updates
+    with pytest.raises(TrainerError, match="target_kl must be a number > 0"):
+        SelfPlayTrainer("SumoAnts-v0", tmp_path / "bad", hyperparams={"target_kl": 0})
+
+
 def test_zoo_configs_are_generated_from_the_preset():
     from sb3_selfplay.presets import zoo_config_text
 
