@@ -49,7 +49,7 @@ _COMMON: dict[str, Any] = {
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
     # PPO's early stop of an update's epochs once the KL to the rollout's policy passes
-    # 1.5 x this (SB3's target_kl); None: all epochs. See docs/hyperparameters.md
+    # 1.5 x this (SB3's target_kl); None: all epochs. Per game in _TARGET_KL
     "target_kl": None,
     "width": 128,
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
@@ -79,6 +79,12 @@ _DELTA = {"ant": 0.0, "humanoid": 0.5}
 #: goal several times faster per sample than one drawing its seat, which must learn both
 #: directions. Sumo's seats are alike (the ring is round), and its released agent is one file.
 _SEATS = {"run-to-goal-ants": "separate", "run-to-goal-humans": "separate"}
+#: KL bound of an update (SB3's ``target_kl``) where one was measured to help. Measured
+#: (docs/benchmarks.md, fifth round): without it Run to Goal Ants' updates reached approx_kl
+#: 0.1-0.27 and a clip fraction of 0.5-0.6 once alpha had fallen; with 0.03 the hour ended at
+#: 75% against zero (68% without) and was as good or better at 6 of its 7 later checkpoints.
+#: Other games, and the LSTM, are unmeasured and keep every epoch.
+_TARGET_KL = {"run-to-goal-ants": 0.03}
 #: values of the ``seats`` key
 SEATS = ("shared", "separate")
 
@@ -129,6 +135,7 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
     values["seats"] = _SEATS.get(game, "shared")
+    values["target_kl"] = _TARGET_KL.get(game) if algo == "ppo" else None  # LSTM: unmeasured
     return values
 
 

@@ -80,6 +80,7 @@ sb3_selfplay/RunToGoalAnts-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
+  target_kl: 0.03
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.0)"
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
