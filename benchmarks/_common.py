@@ -235,26 +235,3 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
     return value
-
-
-def preset_ppo(make_env: Callable[[], Any], values: dict[str, Any], seed: int = 0) -> Any:
-    """PPO with a preset's settings on ``values["n_envs"]`` envs in one process, normalized
-    as the trainer does (the probes' learner).
-
-    :param make_env: builds one env
-    :param values: a preset (``sb3_selfplay.presets.preset``), possibly with overrides
-    :param seed: the model's seed
-    """
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from sb3_selfplay.presets import algo_kwargs
-
-    venv = VecNormalize(
-        DummyVecEnv([make_env] * int(values["n_envs"])),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=values["gamma"],
-    )
-    return PPO("MlpPolicy", venv, seed=seed, **algo_kwargs(values, "ppo"))

@@ -17,12 +17,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import torch
-from _common import preset_ppo
-from stable_baselines3.common.callbacks import BaseCallback
+from _probe import EpisodeProgress, preset_ppo
 
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
@@ -31,34 +29,20 @@ GAME = "run-to-goal-ants"
 START_TO_GOAL = 5.0  # start at x = -1 (seat 0) or +1, goal line at +4 or -4
 
 
-class Progress(BaseCallback):
+class Progress(EpisodeProgress):
     """Prints distance run toward the goal and goals reached, over recent episodes."""
 
-    def __init__(self, every: int, label: str) -> None:
-        super().__init__()
-        self.every, self.label = every, label
-        self.next = every
-        self.start = time.perf_counter()
-        self.distances: list[float] = []
-        self.outcomes: list[str] = []
+    def record(self, info: dict) -> tuple[float, str]:
+        return START_TO_GOAL + info["reward_goal"], info.get("outcome", "draw")
 
-    def _on_step(self) -> bool:
-        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
-            if done:
-                self.distances.append(START_TO_GOAL + info["reward_goal"])
-                self.outcomes.append(info.get("outcome", "draw"))
-        if self.num_timesteps >= self.next and self.distances:
-            self.next += self.every
-            recent, outcomes = np.array(self.distances[-40:]), self.outcomes[-40:]
-            std = torch.exp(self.model.policy.log_std).mean().item()
-            wall = time.perf_counter() - self.start
-            print(
-                f"{self.label} {self.num_timesteps:>8} steps {wall:6.0f} s"
-                f"  toward goal {recent.mean():5.2f} m (max {recent.max():4.2f})"
-                f"  goals {outcomes.count('win')}/{len(outcomes)}  policy std {std:.2f}",
-                flush=True,
-            )
-        return True
+    def describe(self, recent: list[tuple[float, str]]) -> str:
+        distances = np.array([distance for distance, _ in recent])
+        goals = sum(outcome == "win" for _, outcome in recent)
+        std = torch.exp(self.model.policy.log_std).mean().item()
+        return (
+            f"toward goal {distances.mean():5.2f} m (max {distances.max():4.2f})"
+            f"  goals {goals}/{len(recent)}  policy std {std:.2f}"
+        )
 
 
 def main() -> None:

@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import gymnasium
 import numpy as np
 import torch
-from _common import preset_ppo
-from stable_baselines3.common.callbacks import BaseCallback
+from _probe import EpisodeProgress, preset_ppo
 
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
@@ -55,29 +53,19 @@ class GapTerm(gymnasium.Wrapper):
         return observation, reward - self.weight * gap, terminated, truncated, info
 
 
-class Progress(BaseCallback):
-    def __init__(self, every: int) -> None:
-        super().__init__()
-        self.every, self.next = every, every
-        self.start = time.perf_counter()
-        self.episodes: list[tuple[float, bool, bool]] = []
+class Progress(EpisodeProgress):
+    """Prints the closest gap, the contacts and the ring-outs, over recent episodes."""
 
-    def _on_step(self) -> bool:
-        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
-            if done:
-                out = "opp out" in info.get("end_reason", "") or info.get("outcome") == "win"
-                self.episodes.append((info["closest_gap"], info["touched"], out))
-        if self.num_timesteps >= self.next and self.episodes:
-            self.next += self.every
-            recent = self.episodes[-40:]
-            print(
-                f"{self.num_timesteps:>8} steps {time.perf_counter() - self.start:6.0f} s"
-                f"  closest gap {np.mean([e[0] for e in recent]):4.2f} m"
-                f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
-                f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}",
-                flush=True,
-            )
-        return True
+    def record(self, info: dict) -> tuple[float, bool, bool]:
+        out = "opp out" in info.get("end_reason", "") or info.get("outcome") == "win"
+        return info["closest_gap"], info["touched"], out
+
+    def describe(self, recent: list[tuple[float, bool, bool]]) -> str:
+        return (
+            f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
+            f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
+            f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
+        )
 
 
 def main() -> None:

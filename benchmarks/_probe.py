@@ -1,0 +1,75 @@
+"""What the probes (``dense_probe.py``, ``sumo_probe.py``) share: their learner and the
+callback that prints their progress. Kept apart from ``_common`` so that the other benchmarks
+do not import SB3 for it."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+def preset_ppo(make_env: Callable[[], Any], values: dict[str, Any], seed: int = 0) -> Any:
+    """PPO with a preset's settings on ``values["n_envs"]`` envs in one process, normalized
+    as the trainer does (the probes' learner).
+
+    :param make_env: builds one env
+    :param values: a preset (``sb3_selfplay.presets.preset``), possibly with overrides
+    :param seed: the model's seed
+    """
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from sb3_selfplay.presets import algo_kwargs
+
+    venv = VecNormalize(
+        DummyVecEnv([make_env] * int(values["n_envs"])),
+        norm_obs=True,
+        norm_reward=True,
+        clip_obs=10.0,
+        gamma=values["gamma"],
+    )
+    return PPO("MlpPolicy", venv, seed=seed, **algo_kwargs(values, "ppo"))
+
+
+class EpisodeProgress(BaseCallback):
+    """Every ``every`` timesteps, prints one line about the last ``window`` finished episodes.
+
+    Subclasses say what to keep of an episode (:meth:`record`, from its last ``info``) and
+    how to describe the recent ones (:meth:`describe`).
+
+    :param every: timesteps between two lines
+    :param label: printed at the start of every line (none if empty)
+    :param window: how many of the latest episodes a line describes
+    """
+
+    def __init__(self, every: int, label: str = "", window: int = 40) -> None:
+        super().__init__()
+        self.every, self.next, self.label, self.window = every, every, label, window
+        self.start = time.perf_counter()
+        self.episodes: list[Any] = []
+
+    def record(self, info: dict[str, Any]) -> Any:
+        """What to keep of a finished episode, from its last step's ``info``."""
+        raise NotImplementedError
+
+    def describe(self, recent: list[Any]) -> str:
+        """The line's text about the latest episodes' records."""
+        raise NotImplementedError
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            if done:
+                self.episodes.append(self.record(info))
+        if self.num_timesteps >= self.next and self.episodes:
+            self.next += self.every
+            prefix = f"{self.label} " if self.label else ""
+            wall = time.perf_counter() - self.start
+            print(
+                f"{prefix}{self.num_timesteps:>8} steps {wall:6.0f} s"
+                f"  {self.describe(self.episodes[-self.window :])}",
+                flush=True,
+            )
+        return True
