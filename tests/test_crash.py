@@ -81,14 +81,19 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _read_until_saves(process: subprocess.Popen, saves: int) -> list[str]:
-    """Read the trainer's output until it has reported ``saves`` snapshots."""
-    lines, seen = [], 0
+def _read_until_saves(
+    process: subprocess.Popen, saves: int, members: tuple[str, ...] = ()
+) -> list[str]:
+    """Read the trainer's output until it has reported ``saves`` snapshots, and at least one
+    of each of ``members`` (so each of their workers is past its start-up checkpoint)."""
+    lines, seen, saved = [], 0, set()
     assert process.stdout is not None
     for line in process.stdout:
         lines.append(line)
-        seen += line.startswith("saved snapshot")
-        if seen >= saves:
+        if line.startswith("saved snapshot"):
+            seen += 1
+            saved.add(line.split()[2].split("/")[0])
+        if seen >= saves and saved >= set(members):
             break
     return lines
 
@@ -170,7 +175,9 @@ def _worker_pids(parent: int) -> list[int]:
 def test_a_killed_worker_ends_the_run_promptly_and_corrupts_nothing(tmp_path):
     run = tmp_path / "run"
     process = _start(run, "--pool", "2", "--workers", "2")
-    lines = _read_until_saves(process, 4)
+    # under load one worker can save four snapshots before the other has started: wait for
+    # both, or SIGTERM would reach a worker with nothing yet to checkpoint
+    lines = _read_until_saves(process, 4, members=("m0", "m1"))
     workers = _worker_pids(process.pid)
     assert len(workers) == 2, lines
     os.kill(workers[0], signal.SIGKILL)
