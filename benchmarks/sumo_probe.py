@@ -1,7 +1,8 @@
 """Probe: does PPO learn to close in on a motionless ant in Sumo Ants from a dense reward?
 
-The learner trains against a fixed opponent (default ``zero``) in a world without randomization,
-with the preset's PPO settings, on the paper's exploration reward (``--alpha``, default 1: the
+The learner trains against a fixed opponent (default ``zero``) in a world without randomization
+(``--randomization``, default 0: the ring and the starts at the middle of their ranges), with the
+preset's PPO settings, on the paper's exploration reward (``--alpha``, default 1: the
 dense reward alone; below 1 mixed with the sparse win/loss reward) plus, optionally,
 a static term ``-w * gap`` (the distance between the two centres of mass, as Run to Goal's
 ``-|x - g|``) and the game's optional speed terms (``--game-kwargs``). Every ``--every``
@@ -77,6 +78,9 @@ def main() -> None:
     parser.add_argument(
         "--alpha", type=float, default=1.0, help="exploration weight (1: dense reward only)"
     )
+    parser.add_argument(
+        "--randomization", type=float, default=0.0, help="the game's randomization level"
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -90,7 +94,7 @@ def main() -> None:
             opponent=args.opponent,
             seat="random",
             alpha=args.alpha,
-            randomization=0.0,
+            randomization=args.randomization,
             **game_kwargs,
         )
         return GapTerm(env, args.gap_weight)
@@ -98,7 +102,7 @@ def main() -> None:
     model = preset_ppo(make, values, seed=args.seed)
     print(
         f"gap weight {args.gap_weight}, game kwargs {game_kwargs}, alpha {args.alpha},"
-        f" vs {args.opponent}"
+        f" randomization {args.randomization}, vs {args.opponent}"
     )
     model.learn(args.timesteps, callback=Progress(args.every))
 
