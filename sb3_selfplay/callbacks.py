@@ -26,6 +26,7 @@ from .store import SnapshotStore
 
 __all__ = [
     "ExplorationAnnealing",
+    "LearningRateDecay",
     "OutcomeLogger",
     "RandomizationCurriculum",
     "SelfPlayCallback",
@@ -64,6 +65,17 @@ def timesteps_before(model) -> int:
     if n_updates <= 0 or n_epochs <= 0 or n_steps <= 0:
         return 0
     return (n_updates // n_epochs) * n_steps * int(model.n_envs)
+
+
+def _constant_schedule(value: float):
+    """SB3's constant schedule (``ConstantSchedule`` from 2.6, ``constant_fn`` before)."""
+    try:
+        from stable_baselines3.common.utils import ConstantSchedule
+    except ImportError:  # stable-baselines3 < 2.6
+        from stable_baselines3.common.utils import constant_fn
+
+        return constant_fn(value)
+    return ConstantSchedule(value)
 
 
 def _positive_int(value: int, what: str) -> int:
@@ -202,6 +214,50 @@ class RandomizationCurriculum(_EnvSchedule):
         super().__init__(curriculum_timesteps, start, end, verbose)
 
 
+class LearningRateDecay(BaseCallback):
+    """Lower the learning rate linearly from the model's own to ``final`` over ``timesteps``.
+
+    The value follows the model's timestep count, so a run trained in several ``learn`` calls
+    (round-robin members, a resumed run, rl-zoo3's ``-i``, see :func:`timesteps_before`)
+    decays once over the whole run. SB3's own schedules take the progress of one ``learn``
+    call, which starts again at 1 with each call. The rate is set before every update.
+
+    :param final: learning rate after ``timesteps`` (and from then on); > 0.
+    :param timesteps: timesteps over which the rate goes from the model's to ``final``.
+    :param verbose: verbosity.
+    """
+
+    def __init__(self, final: float, timesteps: int, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if isinstance(final, bool) or not isinstance(final, (int, float)) or not final > 0:
+            raise ValueError(f"final learning rate must be a number > 0, got {final!r}")
+        self.final = float(final)
+        self.timesteps = _positive_int(timesteps, "learning rate decay timesteps")
+        self.start: float | None = None
+        self.value: float | None = None
+        self.offset = 0
+
+    def _set(self) -> None:
+        assert self.start is not None
+        t = self.num_timesteps + self.offset
+        self.value = linear_schedule_value(self.start, self.final, self.timesteps, t)
+        # SB3 reads lr_schedule at each update (train/learning_rate in its logs)
+        self.model.lr_schedule = _constant_schedule(self.value)
+
+    def _on_training_start(self) -> None:
+        if self.start is None:  # the model's rate, before this callback replaced its schedule
+            rate = self.model.learning_rate
+            self.start = float(rate(1.0) if callable(rate) else rate)
+        self.offset = timesteps_before(self.model)
+        self._set()
+
+    def _on_rollout_end(self) -> None:
+        self._set()
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class OutcomeLogger(BaseCallback):
     """Log win/draw/loss rates of the episodes finished in each rollout, and opponent ages.
 
@@ -296,6 +352,10 @@ class SelfPlayCallback(CallbackList):
         an asymmetric role trained alone points it at a store of the other role).
     :param set_opponents: point the envs at the opponent store at the start of training (once:
         later ``learn`` calls that continue the run keep the envs' samplers and their caches).
+    :param learning_rate_final: lower the model's learning rate linearly to this value over
+        ``learning_rate_timesteps`` (:class:`LearningRateDecay`); ``None``: keep it.
+    :param learning_rate_timesteps: timesteps of that decay (required with
+        ``learning_rate_final``).
     :param verbose: verbosity.
 
     Schedules follow the model's timesteps, so a continued run (``reset_num_timesteps=False``,
@@ -315,6 +375,8 @@ class SelfPlayCallback(CallbackList):
         pool: list[str] | None = None,
         opponent_dir: str | None = None,
         set_opponents: bool = True,
+        learning_rate_final: float | None = None,
+        learning_rate_timesteps: int | None = None,
         verbose: int = 0,
     ) -> None:
         # without a snapshot_dir the store is bound at the start of training (_bind_store)
@@ -334,6 +396,14 @@ class SelfPlayCallback(CallbackList):
                 curriculum_timesteps, start=randomization_start
             )
             callbacks.append(self.curriculum)
+        self.learning_rate: LearningRateDecay | None = None
+        if learning_rate_final is not None:
+            if learning_rate_timesteps is None:
+                raise ValueError("learning_rate_final needs learning_rate_timesteps")
+            self.learning_rate = LearningRateDecay(learning_rate_final, learning_rate_timesteps)
+            callbacks.append(self.learning_rate)
+        elif learning_rate_timesteps is not None:
+            raise ValueError("learning_rate_timesteps is given without learning_rate_final")
         self.delta = None if delta is None else unit_interval(delta, "delta")
         if isinstance(pool, str):
             raise TypeError(f"pool must be a list of member names, got the string {pool!r}")

@@ -345,6 +345,8 @@ _PRESET_FLAGS = {
     "n_epochs": "n_epochs",
     "learning_rate": "learning_rate",
     "target_kl": "target_kl",
+    "learning_rate_final": "learning_rate_final",
+    "learning_rate_timesteps": "learning_rate_timesteps",
     "gamma": "gamma",
     "width": "width",
     "log_std_init": "log_std_init",
@@ -752,6 +754,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="epochs per update (paper: 6 MLP, 3 LSTM)",
     )
     preset_group.add_argument("--learning-rate", type=_positive_float, default=None)
+    preset_group.add_argument(
+        "--learning-rate-final",
+        type=_positive_float,
+        default=None,
+        help="lower the learning rate linearly to this over --learning-rate-timesteps of each "
+        "policy's timesteps (default: a constant rate)",
+    )
+    preset_group.add_argument(
+        "--learning-rate-timesteps",
+        type=_positive_int,
+        default=None,
+        help="timesteps of that decay",
+    )
     preset_group.add_argument(
         "--target-kl",
         type=_positive_float,

@@ -51,6 +51,10 @@ _COMMON: dict[str, Any] = {
     # PPO's early stop of an update's epochs once the KL to the rollout's policy passes
     # 1.5 x this (SB3's target_kl); None: all epochs. Per game in _TARGET_KL
     "target_kl": None,
+    # the learning rate falls linearly to learning_rate_final over learning_rate_timesteps of
+    # each policy's own count (callbacks.LearningRateDecay); None: a constant rate
+    "learning_rate_final": None,
+    "learning_rate_timesteps": None,
     "width": 128,
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
     "log_std_init": -1.0,
@@ -256,6 +260,11 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         f"        curriculum_timesteps: {values['curriculum_timesteps']}",
         f"        snapshot_every: {values['snapshot_every']}",
     ]
+    if values["learning_rate_final"] is not None:
+        lines += [
+            f"        learning_rate_final: !!float {values['learning_rate_final']:g}",
+            f"        learning_rate_timesteps: {values['learning_rate_timesteps']}",
+        ]
     return lines
 
 

@@ -266,6 +266,9 @@ class Member:
             name=self.name,
             pool=list(spec.opponents),
             set_opponents=False,
+            # .get: runs made before these keys existed keep a constant rate
+            learning_rate_final=hyperparams.get("learning_rate_final"),
+            learning_rate_timesteps=hyperparams.get("learning_rate_timesteps"),
             verbose=verbose,
         )
         self.store = SnapshotStore(run_dir / STORE)
@@ -452,6 +455,18 @@ def _resolve_hyperparams(
         isinstance(target_kl, (int, float)) and not isinstance(target_kl, bool) and target_kl > 0
     ):
         raise TrainerError(f"target_kl must be a number > 0 or None, got {target_kl!r}")
+    final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
+    if final is not None and not (
+        isinstance(final, (int, float)) and not isinstance(final, bool) and final > 0
+    ):
+        raise TrainerError(f"learning_rate_final must be a number > 0 or None, got {final!r}")
+    if (final is None) != (decay is None):
+        raise TrainerError(
+            "learning_rate_final and learning_rate_timesteps go together: "
+            f"got {final!r} and {decay!r}"
+        )
+    if decay is not None and (isinstance(decay, bool) or int(decay) != decay or decay < 1):
+        raise TrainerError(f"learning_rate_timesteps must be an integer >= 1, got {decay!r}")
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])
