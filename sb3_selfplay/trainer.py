@@ -465,7 +465,12 @@ def _resolve_hyperparams(
             "learning_rate_final and learning_rate_timesteps go together: "
             f"got {final!r} and {decay!r}"
         )
-    if decay is not None and (isinstance(decay, bool) or int(decay) != decay or decay < 1):
+    if decay is not None and (
+        not isinstance(decay, (int, float))
+        or isinstance(decay, bool)
+        or int(decay) != decay
+        or decay < 1
+    ):
         raise TrainerError(f"learning_rate_timesteps must be an integer >= 1, got {decay!r}")
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")

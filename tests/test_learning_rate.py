@@ -91,6 +91,7 @@ def test_plain_sb3_learn_calls_decay_once(tmp_path):
         ({"learning_rate_final": "1e-4", "learning_rate_timesteps": 10}, "must be a number > 0"),
         ({"learning_rate_final": 1e-4, "learning_rate_timesteps": 0}, "integer >= 1"),
         ({"learning_rate_final": 1e-4, "learning_rate_timesteps": 2.5}, "integer >= 1"),
+        ({"learning_rate_final": 1e-4, "learning_rate_timesteps": "many"}, "integer >= 1"),
     ],
 )
 def test_bad_decay_settings_are_refused_before_anything_is_written(tmp_path, bad, message):
