@@ -450,16 +450,13 @@ def _resolve_hyperparams(
             f"batch_size {values['batch_size']} exceeds the rollout size "
             f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})"
         )
-    target_kl = values["target_kl"]
-    if target_kl is not None and not (
-        isinstance(target_kl, (int, float)) and not isinstance(target_kl, bool) and target_kl > 0
-    ):
-        raise TrainerError(f"target_kl must be a number > 0 or None, got {target_kl!r}")
+    for key in ("target_kl", "learning_rate_final"):
+        value = values[key]
+        if value is not None and not (
+            isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+        ):
+            raise TrainerError(f"{key} must be a number > 0 or None, got {value!r}")
     final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
-    if final is not None and not (
-        isinstance(final, (int, float)) and not isinstance(final, bool) and final > 0
-    ):
-        raise TrainerError(f"learning_rate_final must be a number > 0 or None, got {final!r}")
     if (final is None) != (decay is None):
         raise TrainerError(
             "learning_rate_final and learning_rate_timesteps go together: "
