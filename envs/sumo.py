@@ -53,6 +53,12 @@ class SumoGame(TwoPlayerGame):
         of mass away from the ring's centre (m/s); default 0 (left out of ``info``).
     :param gap_cost_weight: weight of ``reward_gap``, minus the distance between the two
         centres of mass (m), as Run to Goal's ``-|x - g|``; default 0 (left out of ``info``).
+    :param start_distance: distance between the two torsos at the start (m), on the ring's
+        x axis, each ``start_distance / 2`` from the centre; must be below the smallest ring's
+        diameter. Default ``None``: the paper's placement, each agent anywhere on its half at
+        least ``0.3 + low / 2`` from the edge (narrowed by the randomization level). With a
+        small ring the paper's rule starts the ants with their legs interlocked; this option
+        keeps them apart, so that a small ring is a short push from a ring-out.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
     The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
@@ -77,6 +83,7 @@ class SumoGame(TwoPlayerGame):
         approach_reward_weight: float = 0.0,
         push_reward_weight: float = 0.0,
         gap_cost_weight: float = 0.0,
+        start_distance: float | None = None,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -93,6 +100,14 @@ class SumoGame(TwoPlayerGame):
         self.approach_reward_weight = non_negative(approach_reward_weight, "approach_reward_weight")
         self.push_reward_weight = non_negative(push_reward_weight, "push_reward_weight")
         self.gap_cost_weight = non_negative(gap_cost_weight, "gap_cost_weight")
+        if start_distance is not None:
+            start_distance = non_negative(start_distance, "start_distance")
+            if not 0 < start_distance < 2 * low:
+                raise ValueError(
+                    f"start_distance must be > 0 and below the smallest ring's diameter "
+                    f"{2 * low:g} (radius_range {(low, high)}), got {start_distance!r}"
+                )
+        self.start_distance = start_distance
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
@@ -114,6 +129,10 @@ class SumoGame(TwoPlayerGame):
         low, high = self.radius_range
         self.set_radius(self.uniform(low, high))
         radius, gap = self.radius, 0.3 + low / 2.0
+        if self.start_distance is not None:
+            for seat, x in enumerate((-self.start_distance / 2, self.start_distance / 2)):
+                self._place_agent(seat, x, 0.0, self.drop_height, _START_YAWS[self.body.name][seat])
+            return
         for seat, (x_low, x_high) in enumerate(((-radius + gap, -0.3), (0.3, radius - gap))):
             x = self.uniform(x_low, x_high)
             y_lim = np.sqrt(max(radius**2 - x**2, 0.0))

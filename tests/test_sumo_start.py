@@ -1,0 +1,80 @@
+"""Sumo's ``start_distance`` option: the two ants start a set distance apart on the x axis."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from sb3_selfplay.envs import make_game
+
+import sb3_selfplay  # noqa: F401  (registers the ids)
+
+
+def _torso_xy(game) -> list[np.ndarray]:
+    return [agent.torso_xy(game.data).copy() for agent in game.agents]
+
+
+@pytest.mark.parametrize(("name", "distance"), [("sumo-ants", 1.8), ("sumo-humans", 1.2)])
+def test_the_agents_start_the_given_distance_apart_through_the_centre(name, distance):
+    exact = make_game(name, parallel=False, randomization=0.0, start_distance=distance)
+    exact.reset(seed=0)
+    first, second = _torso_xy(exact)
+    np.testing.assert_allclose(first, [-distance / 2, 0.0], atol=1e-9)
+    np.testing.assert_allclose(second, [distance / 2, 0.0], atol=1e-9)
+    noisy = make_game(name, parallel=False, randomization=1.0, start_distance=distance)
+    for seed in range(3):
+        noisy.reset(seed=seed)
+        first, second = _torso_xy(noisy)
+        # the reset noise moves each coordinate by at most reset_noise_scale (0.1)
+        np.testing.assert_allclose(first, [-distance / 2, 0.0], atol=0.1 + 1e-9)
+        np.testing.assert_allclose(second, [distance / 2, 0.0], atol=0.1 + 1e-9)
+
+
+def test_the_default_placement_is_unchanged_and_varies_between_resets():
+    game = make_game("sumo-ants", parallel=False, randomization=1.0)
+    gaps = set()
+    for seed in range(4):
+        game.reset(seed=seed)
+        first, second = _torso_xy(game)
+        gaps.add(round(float(np.linalg.norm(first - second)), 2))
+    assert len(gaps) > 1, "the paper's placement draws the starts; they should differ"
+
+
+def test_a_small_ring_with_the_ants_apart_stands_still_under_zero_actions():
+    # with the paper's placement a 2 m ring starts the ants interlocked and both fall out; set
+    # apart they stand until the time limit
+    game = make_game(
+        "sumo-ants", parallel=False, randomization=0.0, radius_range=(2.0, 2.0), start_distance=1.8
+    )
+    game.reset(seed=0)
+    zero = [np.zeros(space.shape) for space in game.action_spaces]
+    for _ in range(game.max_steps):
+        _, terminated, _, infos = game.step(zero)
+        if terminated:
+            break
+    assert infos[0]["end_reason"] == "time limit"
+    assert not game.contact_happened
+
+
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        (0.0, "start_distance must be > 0"),
+        (5.0, "below the smallest ring's diameter 5"),
+        (-1.0, "start_distance must be a finite number >= 0"),
+        ("far", "start_distance must be a number >= 0, got 'far'"),
+    ],
+)
+def test_bad_start_distances_are_refused_by_name(value, needle):
+    with pytest.raises(ValueError, match=needle):
+        make_game("sumo-ants", parallel=False, start_distance=value)
+
+
+def test_the_option_reaches_the_game_through_gymnasium_make():
+    env = gymnasium.make("sb3_selfplay/SumoAnts-v0", opponent="zero", start_distance=2.0)
+    try:
+        env.reset(seed=0)
+        first, second = _torso_xy(env.unwrapped.game)
+        assert np.linalg.norm(first - second) == pytest.approx(2.0, abs=0.05)
+    finally:
+        env.close()
