@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ._checks import non_negative
+from ._checks import non_negative, unit_interval
 from .bodies import BODIES
 from .game import WIN_REWARD, GameResult, TwoPlayerGame
 from .scene import PhysicsOptions, Ring, Scene, build_scene
@@ -59,6 +59,16 @@ class SumoGame(TwoPlayerGame):
         least ``0.3 + low / 2`` from the edge (narrowed by the randomization level). With a
         small ring the paper's rule starts the ants with their legs interlocked; this option
         keeps them apart, so that a small ring is a short push from a ring-out.
+    :param practice_share: share of episodes in [0, 1] played as practice bouts: on a ring of
+        ``practice_radius`` with the agents ``practice_start_distance`` apart, a short push from
+        a ring-out (not the paper's; default 0, every bout the paper's). The observation holds
+        the ring's radius, so a policy can tell the bouts apart. ``practice_bout`` says whether
+        the current episode is one.
+    :param practice_radius: the practice ring's radius (m), default 2.0 (the ant's smallest
+        ring is 2.5).
+    :param practice_start_distance: the agents' distance at a practice bout's start (m),
+        default 1.8: two ants stand apart, where the paper's placement on a 2 m ring starts
+        them interlocked and both fall out.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
     The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
@@ -84,6 +94,9 @@ class SumoGame(TwoPlayerGame):
         push_reward_weight: float = 0.0,
         gap_cost_weight: float = 0.0,
         start_distance: float | None = None,
+        practice_share: float = 0.0,
+        practice_radius: float = 2.0,
+        practice_start_distance: float = 1.8,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -108,6 +121,22 @@ class SumoGame(TwoPlayerGame):
                     f"{2 * low:g} (radius_range {(low, high)}), got {start_distance!r}"
                 )
         self.start_distance = start_distance
+        self.practice_share = unit_interval(practice_share, "practice_share")
+        self.practice_radius = non_negative(practice_radius, "practice_radius")
+        self.practice_start_distance = non_negative(
+            practice_start_distance, "practice_start_distance"
+        )
+        if not 0 < self.practice_start_distance < 2 * self.practice_radius:
+            raise ValueError(
+                "practice_start_distance must be > 0 and below the practice ring's diameter "
+                f"{2 * self.practice_radius:g}, got {practice_start_distance!r}"
+            )
+        if self.practice_radius > self.radius_range[1]:
+            raise ValueError(
+                f"practice_radius must be at most the largest ring's radius "
+                f"{self.radius_range[1]:g}, got {practice_radius!r}"
+            )
+        self.practice_bout = False
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
@@ -126,18 +155,29 @@ class SumoGame(TwoPlayerGame):
         Ring.set_radius(self.model, self.radius)
 
     def _place(self) -> None:
+        # no draw unless practice bouts are on, so the paper's game keeps its random stream
+        self.practice_bout = (
+            self.practice_share > 0 and self.np_random.random() < self.practice_share
+        )
+        if self.practice_bout:
+            self.set_radius(self.practice_radius)
+            self._place_apart(self.practice_start_distance)
+            return
         low, high = self.radius_range
         self.set_radius(self.uniform(low, high))
-        radius, gap = self.radius, 0.3 + low / 2.0
         if self.start_distance is not None:
-            for seat, x in enumerate((-self.start_distance / 2, self.start_distance / 2)):
-                self._place_agent(seat, x, 0.0, self.drop_height, _START_YAWS[self.body.name][seat])
+            self._place_apart(self.start_distance)
             return
+        radius, gap = self.radius, 0.3 + low / 2.0
         for seat, (x_low, x_high) in enumerate(((-radius + gap, -0.3), (0.3, radius - gap))):
             x = self.uniform(x_low, x_high)
             y_lim = np.sqrt(max(radius**2 - x**2, 0.0))
             y = self.uniform(-y_lim + gap, y_lim - gap) if y_lim > gap else 0.0
             self._place_agent(seat, x, y, self.drop_height, _START_YAWS[self.body.name][seat])
+
+    def _place_apart(self, distance: float) -> None:
+        for seat, x in enumerate((-distance / 2, distance / 2)):
+            self._place_agent(seat, x, 0.0, self.drop_height, _START_YAWS[self.body.name][seat])
 
     def _on_reset(self) -> None:
         self.contact_happened = False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium
+import mujoco
 import numpy as np
 import pytest
 from sb3_selfplay.envs import make_game
@@ -78,3 +79,57 @@ def test_the_option_reaches_the_game_through_gymnasium_make():
         assert np.linalg.norm(first - second) == pytest.approx(2.0, abs=0.05)
     finally:
         env.close()
+
+
+# --------------------------------------------------------------------- practice bouts
+def test_practice_bouts_take_their_share_of_episodes_on_the_small_ring():
+    game = make_game("sumo-ants", parallel=False, randomization=1.0, practice_share=0.5)
+    bouts = []
+    for seed in range(40):
+        observations, _ = game.reset(seed=seed)
+        bouts.append(game.practice_bout)
+        if game.practice_bout:
+            assert game.radius == 2.0
+            first, second = _torso_xy(game)
+            np.testing.assert_allclose(first, [-0.9, 0.0], atol=0.1 + 1e-9)
+            np.testing.assert_allclose(second, [0.9, 0.0], atol=0.1 + 1e-9)
+        else:
+            assert 2.5 <= game.radius <= 4.5
+        # the observation's ring block tells the policy which ring this is
+        assert observations[0][-4] == pytest.approx(game.radius)
+    assert 10 <= sum(bouts) <= 30
+
+
+def test_a_push_out_of_the_practice_ring_is_judged_on_the_practice_radius():
+    game = make_game("sumo-ants", parallel=False, randomization=0.0, practice_share=1.0)
+    game.reset(seed=0)
+    assert game.practice_bout
+    game.contact_happened = True
+    start = game.agents[1].qpos_slice.start
+    game.data.qpos[start] = 2.1  # outside the 2 m practice ring, inside a 3.5 m one
+    mujoco.mj_forward(game.model, game.data)
+    assert game.lost(1) and not game.lost(0)
+
+
+def test_without_practice_bouts_the_game_draws_exactly_as_before():
+    plain = make_game("sumo-ants", parallel=False, randomization=1.0)
+    off = make_game("sumo-ants", parallel=False, randomization=1.0, practice_share=0.0)
+    for seed in range(3):
+        a, _ = plain.reset(seed=seed)
+        b, _ = off.reset(seed=seed)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert not off.practice_bout
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"practice_share": 1.5}, "practice_share must be in \\[0, 1\\]"),
+        ({"practice_radius": 5.0}, "at most the largest ring's radius 4.5"),
+        ({"practice_start_distance": 4.5}, "below the practice ring's diameter 4"),
+        ({"practice_radius": -1.0}, "practice_radius must be a finite number >= 0"),
+    ],
+)
+def test_bad_practice_settings_are_refused_by_name(kwargs, needle):
+    with pytest.raises(ValueError, match=needle):
+        make_game("sumo-ants", parallel=False, **kwargs)
