@@ -16,7 +16,11 @@ The figure per configuration is the median over ``--repeats`` timed ``learn`` ca
 ``--rollouts`` rollouts each (collection and update; a first untimed round warms up).
 Target: selfplay / zero >= 0.9 in every row. Beside it, the ratio of CPU seconds per step (the
 trainer's and its workers', zero over selfplay, so 1 again means free): on a shared machine the
-wall-clock ratio moves with the other jobs, the CPU-time ratio much less.
+wall-clock ratio moves with the other jobs, the CPU-time ratio much less. And where that CPU
+time goes: the seconds inside MuJoCo's ``mj_step`` per step of each configuration (the two games
+differ in their physics: an opponent that moves makes other contacts than one that lies still),
+and the CPU-time ratio of the rest (PPO, the envs' Python, and the self-play machinery: opponent
+forward, draws at resets, snapshot writes).
 
 Also printed: the frozen opponent's forward (SB3's torch path against the numpy one), the size of
 one snapshot on disk per game and policy, and with ``--memory`` the peak RSS of the trainer and
@@ -45,6 +49,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium
+import mujoco
 import numpy as np
 import torch
 from _common import (
@@ -96,6 +102,39 @@ class Row:
         return f"{self.game}/{self.algo}/{self.vec}"
 
 
+class PhysicsClock(gymnasium.Wrapper):
+    """Times MuJoCo's ``mj_step`` in this env's process (wall seconds, ``perf_counter``).
+
+    The first clock of a process wraps ``mujoco.mj_step`` (the games call it through the module,
+    so they all go through the wrapper); every config pays the same two clock reads per call.
+    :meth:`physics_seconds` returns ``(pid, seconds so far)``: the envs of one process share
+    one total.
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        if not hasattr(mujoco.mj_step, "seconds"):
+            step = mujoco.mj_step
+
+            def timed_step(*args: Any) -> None:
+                start = time.perf_counter()
+                try:
+                    step(*args)
+                finally:
+                    timed_step.seconds += time.perf_counter() - start  # type: ignore[attr-defined]
+
+            timed_step.seconds = 0.0  # type: ignore[attr-defined]
+            mujoco.mj_step = timed_step
+
+    def physics_seconds(self) -> tuple[int, float]:
+        return os.getpid(), float(mujoco.mj_step.seconds)
+
+
+def _physics_seconds(venv: Any) -> float:
+    """Seconds spent in ``mj_step`` so far, summed over the processes of ``venv``'s envs."""
+    return sum(dict(venv.env_method("physics_seconds")).values())
+
+
 def make_model(row: Row, args: argparse.Namespace, seed: int = 0, opponent: str = "zero") -> Any:
     """A fresh model on a fresh ``VecNormalize`` env of the row (zero opponent to start)."""
     vec_cls = SubprocVecEnv if row.vec == "subproc" else DummyVecEnv
@@ -105,6 +144,7 @@ def make_model(row: Row, args: argparse.Namespace, seed: int = 0, opponent: str 
         seed=seed,
         vec_env_cls=vec_cls,
         env_kwargs={"opponent": opponent},
+        wrapper_class=PhysicsClock,
     )
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
     common = dict(
@@ -143,11 +183,13 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         callback = SelfPlayCallback(folder, delta=0.5)
 
         cpu: dict[str, list[float]] = {config: [] for config in configs}
+        physics: dict[str, list[float]] = {config: [] for config in configs}
 
         def measure(config: str) -> float:
             model = models[config]
             pids = [os.getpid(), *_worker_pids(model.get_env())]
             cpu_start = sum(_cpu_seconds(pid) for pid in pids)
+            physics_start = _physics_seconds(model.get_env())
             with Stopwatch() as watch:
                 model.learn(
                     steps,
@@ -155,12 +197,13 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
                     reset_num_timesteps=False,
                 )
             cpu[config].append((sum(_cpu_seconds(pid) for pid in pids) - cpu_start) / steps)
+            physics[config].append((_physics_seconds(model.get_env()) - physics_start) / steps)
             # the envs follow the store from the first call on; later calls continue the run
             callback.set_opponents = False
             return steps / watch.seconds
 
         interleaved(configs, measure, 1)  # warm-up round, not counted
-        for values in cpu.values():
+        for values in (*cpu.values(), *physics.values()):
             values.clear()
         results = interleaved(configs, measure, args.repeats)
         versions = len(store.versions())
@@ -181,6 +224,15 @@ def bench_row(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         # CPU time per step of the trainer and its workers: zero / selfplay, so that like the
         # steps/s ratio 1 means free; less sensitive to the other jobs on a shared machine
         "cpu_ratio": median(z / s for s, z in zip(cpu["selfplay"], cpu["zero"], strict=True)),
+        # where the CPU time goes: the physics of the two games differ (an opponent that
+        # moves against one that lies still); the rest is PPO and the self-play machinery
+        "physics_us": {c: median(physics[c]) * 1e6 for c in CONFIGS},
+        "rest_ratio": median(
+            (cz - pz) / (cs - ps)
+            for cs, ps, cz, pz in zip(
+                cpu["selfplay"], physics["selfplay"], cpu["zero"], physics["zero"], strict=True
+            )
+        ),
         "versions": versions,
     }
 
@@ -441,6 +493,8 @@ def main(argv: list[str] | None = None) -> int:
         "rounds",
         "target",
         "CPU-time ratio",
+        "physics µs/step (selfplay / zero)",
+        "CPU-time ratio without physics",
     ] + (["selfplay/random"] if args.random else [])
     rows = []
     failed = 0
@@ -458,6 +512,8 @@ def main(argv: list[str] | None = None) -> int:
                 rounds,
                 f">= {TARGET} {verdict}",
                 f"{result['cpu_ratio']:.3f}",
+                f"{result['physics_us']['selfplay']:.0f} / {result['physics_us']['zero']:.0f}",
+                f"{result['rest_ratio']:.3f}",
             ]
             + ([f"{result['random_ratio']:.3f}"] if args.random else [])
         )
