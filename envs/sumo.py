@@ -126,12 +126,14 @@ class SumoGame(TwoPlayerGame):
         self.practice_start_distance = non_negative(
             practice_start_distance, "practice_start_distance"
         )
-        if not 0 < self.practice_start_distance < 2 * self.practice_radius:
+        # the practice ring's geometry only matters, and is only checked, when bouts are on
+        practice = self.practice_share > 0
+        if practice and not 0 < self.practice_start_distance < 2 * self.practice_radius:
             raise ValueError(
                 "practice_start_distance must be > 0 and below the practice ring's diameter "
                 f"{2 * self.practice_radius:g}, got {practice_start_distance!r}"
             )
-        if self.practice_radius > self.radius_range[1]:
+        if practice and self.practice_radius > self.radius_range[1]:
             raise ValueError(
                 f"practice_radius must be at most the largest ring's radius "
                 f"{self.radius_range[1]:g}, got {practice_radius!r}"

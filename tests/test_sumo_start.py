@@ -125,11 +125,21 @@ def test_without_practice_bouts_the_game_draws_exactly_as_before():
     ("kwargs", "needle"),
     [
         ({"practice_share": 1.5}, "practice_share must be in \\[0, 1\\]"),
-        ({"practice_radius": 5.0}, "at most the largest ring's radius 4.5"),
-        ({"practice_start_distance": 4.5}, "below the practice ring's diameter 4"),
+        ({"practice_share": 0.5, "practice_radius": 5.0}, "at most the largest ring's radius 4.5"),
+        (
+            {"practice_share": 0.5, "practice_start_distance": 4.5},
+            "below the practice ring's diameter 4",
+        ),
         ({"practice_radius": -1.0}, "practice_radius must be a finite number >= 0"),
     ],
 )
 def test_bad_practice_settings_are_refused_by_name(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         make_game("sumo-ants", parallel=False, **kwargs)
+
+
+def test_the_practice_ring_is_not_checked_while_practice_bouts_are_off():
+    # a user's own small rings keep working with the practice defaults (a 2 m ring) untouched
+    game = make_game("sumo-ants", parallel=False, radius_range=(1.0, 1.5))
+    game.reset(seed=0)
+    assert 1.0 <= game.radius <= 1.5 and not game.practice_bout
