@@ -17,6 +17,19 @@ _RADIUS_RANGES = {"ant": (2.5, 4.5), "humanoid": (1.5, 3.5)}
 _START_YAWS = {"ant": (np.pi, np.pi), "humanoid": (0.0, np.pi)}
 
 
+def _start_distance(value: float, what: str, diameter: float, ring: str) -> float:
+    """Check that a start distance is a number in ``(0, diameter)`` (both agents on the ring).
+
+    :param ring: the ring's diameter in words, for the error message.
+    :return: ``value`` as a float.
+    :raises ValueError: naming ``what`` and ``ring``.
+    """
+    distance = non_negative(value, what)
+    if not 0 < distance < diameter:
+        raise ValueError(f"{what} must be > 0 and below {ring}, got {value!r}")
+    return distance
+
+
 class SumoGame(TwoPlayerGame):
     """Sumo on a round ring of radius ``R`` resampled every reset.
 
@@ -114,12 +127,12 @@ class SumoGame(TwoPlayerGame):
         self.push_reward_weight = non_negative(push_reward_weight, "push_reward_weight")
         self.gap_cost_weight = non_negative(gap_cost_weight, "gap_cost_weight")
         if start_distance is not None:
-            start_distance = non_negative(start_distance, "start_distance")
-            if not 0 < start_distance < 2 * low:
-                raise ValueError(
-                    f"start_distance must be > 0 and below the smallest ring's diameter "
-                    f"{2 * low:g} (radius_range {(low, high)}), got {start_distance!r}"
-                )
+            start_distance = _start_distance(
+                start_distance,
+                "start_distance",
+                2 * low,
+                f"the smallest ring's diameter {2 * low:g} (radius_range {(low, high)})",
+            )
         self.start_distance = start_distance
         self.practice_share = unit_interval(practice_share, "practice_share")
         self.practice_radius = non_negative(practice_radius, "practice_radius")
@@ -128,10 +141,13 @@ class SumoGame(TwoPlayerGame):
         )
         # the practice ring's geometry only matters, and is only checked, when bouts are on
         practice = self.practice_share > 0
-        if practice and not 0 < self.practice_start_distance < 2 * self.practice_radius:
-            raise ValueError(
-                "practice_start_distance must be > 0 and below the practice ring's diameter "
-                f"{2 * self.practice_radius:g}, got {practice_start_distance!r}"
+        if practice:
+            diameter = 2 * self.practice_radius
+            _start_distance(
+                practice_start_distance,
+                "practice_start_distance",
+                diameter,
+                f"the practice ring's diameter {diameter:g}",
             )
         if practice and self.practice_radius > self.radius_range[1]:
             raise ValueError(
