@@ -111,6 +111,21 @@ def test_a_push_out_of_the_practice_ring_is_judged_on_the_practice_radius():
     assert game.lost(1) and not game.lost(0)
 
 
+class _CountingRandom:
+    """A generator that counts its ``random()`` draws (the practice-bout draw) and passes the
+    rest through."""
+
+    def __init__(self, generator: np.random.Generator) -> None:
+        self.generator, self.calls = generator, 0
+
+    def random(self, *args, **kwargs):
+        self.calls += 1
+        return self.generator.random(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self.generator, name)
+
+
 def test_without_practice_bouts_the_game_draws_exactly_as_before():
     plain = make_game("sumo-ants", parallel=False, randomization=1.0)
     off = make_game("sumo-ants", parallel=False, randomization=1.0, practice_share=0.0)
@@ -119,6 +134,13 @@ def test_without_practice_bouts_the_game_draws_exactly_as_before():
         b, _ = off.reset(seed=seed)
         np.testing.assert_array_equal(a[0], b[0])
         assert not off.practice_bout
+    # the bout is drawn only while bouts are on, so the paper's game keeps its random stream
+    for share, draws in ((0.0, 0), (0.5, 1)):
+        game = make_game("sumo-ants", parallel=False, randomization=1.0, practice_share=share)
+        game.reset(seed=0)
+        game.np_random = counting = _CountingRandom(game.np_random)
+        game.reset()
+        assert counting.calls == draws
 
 
 @pytest.mark.parametrize(
