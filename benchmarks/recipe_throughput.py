@@ -1,0 +1,133 @@
+"""Training steps/s of the recipe's member for several vec-env setups, measured in one run.
+
+One member of a self-play run (``SelfPlayTrainer``: the preset, a snapshot every rollout,
+opponents drawn from the store) trains in each setup, ``n_envs`` envs in a ``DummyVecEnv`` or
+a ``SubprocVecEnv``. Every setup keeps the rollout at ``--rollout`` timesteps (``n_steps`` is
+``rollout / n_envs``), so each update sees as many samples and only the cost of collecting
+them changes. The setups are timed interleaved (the order rotates every round) so that drift
+and the load of the machine hit all alike; per setup the median over ``--repeats`` timed
+rounds of ``--rollouts`` rollouts (collection and update) is reported, after one untimed
+rollout, and its ratio to the first setup.
+
+A ``DummyVecEnv`` member uses one core, as each of ``learning.py --workers 2``'s processes
+does; a ``SubprocVecEnv`` member takes every core it finds.
+
+Usage::
+
+    python benchmarks/recipe_throughput.py                         # Run to Goal Ants, ~4 min
+    python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 16:dummy 16:subproc
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from _common import (
+    interleaved,
+    machine_description,
+    markdown_table,
+    median,
+    positive_int,
+    text_table,
+    today,
+)
+
+from sb3_selfplay.trainer import Member, SelfPlayTrainer
+
+VEC_ENVS = ("dummy", "subproc")
+
+
+def parse_setup(text: str) -> tuple[int, str]:
+    """argparse type: ``N:dummy`` or ``N:subproc``."""
+    n_envs, _, vec_env = text.partition(":")
+    if not n_envs.isdigit() or int(n_envs) < 1 or vec_env not in VEC_ENVS:
+        raise argparse.ArgumentTypeError(
+            f"expected N_ENVS:VEC_ENV with VEC_ENV one of {list(VEC_ENVS)}, got {text!r}"
+        )
+    return int(n_envs), vec_env
+
+
+def build_member(env_id: str, folder: Path, n_envs: int, vec_env: str, rollout: int) -> Member:
+    """The first member of a fresh run of ``env_id`` in ``folder`` with this setup."""
+    if rollout % n_envs:
+        raise SystemExit(f"--rollout {rollout} is not a multiple of n_envs {n_envs}")
+    hyperparams = {"n_envs": n_envs, "n_steps": rollout // n_envs, "vec_env": vec_env}
+    trainer = SelfPlayTrainer(env_id, folder, hyperparams=hyperparams, seed=0)
+    return trainer.members[0]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("env_id", nargs="?", default="RunToGoalAnts-v0")
+    parser.add_argument(
+        "--setups",
+        nargs="+",
+        type=parse_setup,
+        default=[(4, "dummy"), (8, "dummy"), (16, "dummy"), (32, "dummy"), (16, "subproc")],
+        help="N_ENVS:VEC_ENV per setup; the first is the reference of the ratios",
+    )
+    parser.add_argument("--rollout", type=positive_int, default=4096, help="timesteps")
+    parser.add_argument("--rollouts", type=positive_int, default=2, help="per timed round")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="timed rounds")
+    parser.add_argument("--markdown", type=Path, help="also write the table to this file")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # as the trainer's workers: small networks, envs on the cores
+
+    started = time.perf_counter()
+    names = [f"{n}:{vec}" for n, vec in args.setups]
+    members: dict[str, Member] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            for name, (n_envs, vec_env) in zip(names, args.setups, strict=True):
+                members[name] = build_member(
+                    args.env_id, Path(tmp) / name.replace(":", "-"), n_envs, vec_env, args.rollout
+                )
+                members[name].train_rollouts(1)  # warm up: first snapshots, caches, imports
+
+            def measure(name: str) -> float:
+                start = time.perf_counter()
+                members[name].train_rollouts(args.rollouts)
+                return args.rollouts * args.rollout / (time.perf_counter() - start)
+
+            results = interleaved(names, measure, args.repeats)
+        finally:
+            for member in members.values():
+                member.close()
+    reference = median(results[names[0]])
+    rows = [
+        [
+            name,
+            args.rollout // int(name.split(":")[0]),
+            f"{median(values):.0f}",
+            " ".join(f"{v:.0f}" for v in values),
+            f"{median(values) / reference:.2f}",
+        ]
+        for name, values in results.items()
+    ]
+    header = ["n_envs:vec_env", "n_steps", "steps/s (median)", "rounds", f"vs {names[0]}"]
+    setup = (
+        f"{args.env_id}, the preset's first member, rollouts of {args.rollout} timesteps, "
+        f"{args.rollouts} per timed round, median of {args.repeats} interleaved rounds, "
+        "torch threads 1"
+    )
+    print(f"{today()}; {machine_description()}\n{setup}\n")
+    print(text_table(header, rows))
+    print(f"\n({time.perf_counter() - started:.0f} s)")
+    if args.markdown:
+        text = (
+            f"Measured {today()} with `python benchmarks/recipe_throughput.py "
+            f"{' '.join(argv if argv is not None else sys.argv[1:])}`.\n\n"
+            f"Machine: {machine_description()}.\n\nSetup: {setup}.\n\n"
+            f"{markdown_table(header, rows)}\n"
+        )
+        args.markdown.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
