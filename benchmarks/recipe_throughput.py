@@ -52,13 +52,16 @@ def parse_setup(text: str) -> tuple[int, str]:
     return int(n_envs), vec_env
 
 
-def build_member(env_id: str, folder: Path, n_envs: int, vec_env: str, rollout: int) -> Member:
-    """The first member of a fresh run of ``env_id`` in ``folder`` with this setup."""
+def build_trainer(
+    env_id: str, folder: Path, n_envs: int, vec_env: str, rollout: int
+) -> SelfPlayTrainer:
+    """A fresh run of ``env_id`` in ``folder`` with this setup. Every member is built, so each
+    has its initial snapshot in the store and the first one, the one timed, plays frozen
+    opponents (a Run to Goal member draws the other seat's)."""
     if rollout % n_envs:
         raise SystemExit(f"--rollout {rollout} is not a multiple of n_envs {n_envs}")
     hyperparams = {"n_envs": n_envs, "n_steps": rollout // n_envs, "vec_env": vec_env}
-    trainer = SelfPlayTrainer(env_id, folder, hyperparams=hyperparams, seed=0)
-    return trainer.members[0]
+    return SelfPlayTrainer(env_id, folder, hyperparams=hyperparams, seed=0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,13 +83,14 @@ def main(argv: list[str] | None = None) -> int:
 
     started = time.perf_counter()
     names = [f"{n}:{vec}" for n, vec in args.setups]
+    trainers: list[SelfPlayTrainer] = []
     members: dict[str, Member] = {}
     with tempfile.TemporaryDirectory() as tmp:
         try:
             for name, (n_envs, vec_env) in zip(names, args.setups, strict=True):
-                members[name] = build_member(
-                    args.env_id, Path(tmp) / name.replace(":", "-"), n_envs, vec_env, args.rollout
-                )
+                folder = Path(tmp) / name.replace(":", "-")
+                trainers.append(build_trainer(args.env_id, folder, n_envs, vec_env, args.rollout))
+                members[name] = trainers[-1].members[0]
                 members[name].train_rollouts(1)  # warm up: first snapshots, caches, imports
 
             def measure(name: str) -> float:
@@ -95,19 +99,19 @@ def main(argv: list[str] | None = None) -> int:
                 return args.rollouts * args.rollout / (time.perf_counter() - start)
 
             results = interleaved(names, measure, args.repeats)
-        finally:
-            for member in members.values():
-                member.close()
+        finally:  # every member's envs, the untimed members' worker processes included
+            for trainer in trainers:
+                trainer.close()
     reference = median(results[names[0]])
     rows = [
         [
             name,
-            args.rollout // int(name.split(":")[0]),
-            f"{median(values):.0f}",
-            " ".join(f"{v:.0f}" for v in values),
-            f"{median(values) / reference:.2f}",
+            args.rollout // n_envs,
+            f"{median(results[name]):.0f}",
+            " ".join(f"{v:.0f}" for v in results[name]),
+            f"{median(results[name]) / reference:.2f}",
         ]
-        for name, values in results.items()
+        for name, (n_envs, _) in zip(names, args.setups, strict=True)
     ]
     header = ["n_envs:vec_env", "n_steps", "steps/s (median)", "rounds", f"vs {names[0]}"]
     setup = (
