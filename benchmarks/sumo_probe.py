@@ -7,10 +7,18 @@ dense reward alone; below 1 mixed with the sparse win/loss reward) plus, optiona
 a static term ``-w * gap`` (the distance between the two centres of mass, as Run to Goal's
 ``-|x - g|``) and the game's optional speed terms (``--game-kwargs``). Every ``--every``
 timesteps it prints, over the last 40 finished episodes: the mean closest gap, how many touched
-the other ant, and how many pushed it out of the ring or made it fall ("opp out").
+the other ant, how many pushed it out of the ring or made it fall ("opponent out"), and the mean of
+the lowest height the other ant's torso reached ("opp lowest z"; it falls at 0.8 m).
+
+``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
+ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
+little above where a motionless ant's torso rests (0.872 m), so the drop at the start pays
+next to nothing and a win by a fall pays in full. Potential-based, as the game's speed terms.
 
     python benchmarks/sumo_probe.py --gap-weight 1 --timesteps 1200000
     python benchmarks/sumo_probe.py --game-kwargs '{"approach_reward_weight": 1}'
+    python benchmarks/sumo_probe.py --alpha 0.5 --gap-weight 1 --topple-weight 20 \
+        --game-kwargs '{"push_reward_weight": 3}'
 """
 
 from __future__ import annotations
@@ -26,14 +34,24 @@ from _probe import EpisodeProgress, preset_ppo
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
+#: the torso height range the topple term pays over: the ant's fall line, a little above rest
+TOPPLE_RANGE = (0.8, 0.95)
 
-class GapTerm(gymnasium.Wrapper):
-    """Adds ``-weight * gap`` to the reward and records the episode's closest gap."""
 
-    def __init__(self, env: SelfPlayEnv, weight: float) -> None:
+class ProbeTerms(gymnasium.Wrapper):
+    """Adds ``-gap_weight * gap`` and the topple term to the reward; records the episode's
+    closest gap and the other ant's lowest torso height."""
+
+    def __init__(self, env: SelfPlayEnv, gap_weight: float, topple_weight: float = 0.0) -> None:
         super().__init__(env)
-        self.weight = weight
+        self.weight = gap_weight
+        self.topple_weight = topple_weight
         self.closest = np.inf
+        self.height = self.lowest = np.inf
+
+    def _other_torso_z(self) -> float:
+        view = self.env.unwrapped
+        return float(view.game.agents[1 - view.seat].torso_z(view.game.data))
 
     def _gap(self) -> float:
         game = self.env.unwrapped.game
@@ -43,6 +61,8 @@ class GapTerm(gymnasium.Wrapper):
     def reset(self, **kwargs):
         observation, info = self.env.reset(**kwargs)
         self.closest = self._gap()
+        self.lowest = z = self._other_torso_z()
+        self.height = float(np.clip(z, *TOPPLE_RANGE))
         return observation, info
 
     def step(self, action):
@@ -51,21 +71,28 @@ class GapTerm(gymnasium.Wrapper):
         self.closest = min(self.closest, gap)
         info["closest_gap"] = self.closest
         info["touched"] = bool(self.env.unwrapped.game.contact_happened)
-        return observation, reward - self.weight * gap, terminated, truncated, info
+        z = self._other_torso_z()
+        self.lowest = min(self.lowest, z)
+        info["opponent_lowest_z"] = self.lowest
+        height = float(np.clip(z, *TOPPLE_RANGE))
+        topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
+        self.height = height
+        return observation, reward - self.weight * gap + topple, terminated, truncated, info
 
 
 class Progress(EpisodeProgress):
     """Prints the closest gap, the contacts and the ring-outs, over recent episodes."""
 
-    def record(self, info: dict) -> tuple[float, bool, bool]:
-        out = "opp out" in info.get("end_reason", "") or info.get("outcome") == "win"
-        return info["closest_gap"], info["touched"], out
+    def record(self, info: dict) -> tuple[float, bool, bool, float]:
+        out = info.get("outcome") == "win"
+        return info["closest_gap"], info["touched"], out, info["opponent_lowest_z"]
 
     def describe(self, recent: list[tuple[float, bool, bool]]) -> str:
         return (
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
+            f"  opp lowest z {np.mean([e[3] for e in recent]):5.3f} m"
         )
 
 
@@ -73,6 +100,9 @@ def main() -> None:
     torch.set_num_threads(1)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--gap-weight", type=float, default=0.0)
+    parser.add_argument(
+        "--topple-weight", type=float, default=0.0, help="weight of the torso-sinking term"
+    )
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
     parser.add_argument(
@@ -97,11 +127,12 @@ def main() -> None:
             randomization=args.randomization,
             **game_kwargs,
         )
-        return GapTerm(env, args.gap_weight)
+        return ProbeTerms(env, args.gap_weight, args.topple_weight)
 
     model = preset_ppo(make, values, seed=args.seed)
     print(
-        f"gap weight {args.gap_weight}, game kwargs {game_kwargs}, alpha {args.alpha},"
+        f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
+        f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}, vs {args.opponent}"
     )
     model.learn(args.timesteps, callback=Progress(args.every))
