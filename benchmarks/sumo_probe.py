@@ -44,7 +44,7 @@ class ProbeTerms(gymnasium.Wrapper):
 
     def __init__(self, env: SelfPlayEnv, gap_weight: float, topple_weight: float = 0.0) -> None:
         super().__init__(env)
-        self.weight = gap_weight
+        self.gap_weight = gap_weight
         self.topple_weight = topple_weight
         self.closest = np.inf
         self.height = self.lowest = np.inf
@@ -77,7 +77,7 @@ class ProbeTerms(gymnasium.Wrapper):
         height = float(np.clip(z, *TOPPLE_RANGE))
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
-        return observation, reward - self.weight * gap + topple, terminated, truncated, info
+        return observation, reward - self.gap_weight * gap + topple, terminated, truncated, info
 
 
 class Progress(EpisodeProgress):
@@ -87,7 +87,7 @@ class Progress(EpisodeProgress):
         out = info.get("outcome") == "win"
         return info["closest_gap"], info["touched"], out, info["opponent_lowest_z"]
 
-    def describe(self, recent: list[tuple[float, bool, bool]]) -> str:
+    def describe(self, recent: list[tuple[float, bool, bool, float]]) -> str:
         return (
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
