@@ -34,8 +34,9 @@ from _probe import EpisodeProgress, preset_ppo
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
-#: the torso height range the topple term pays over: the ant's fall line, a little above rest
-TOPPLE_RANGE = (0.8, 0.95)
+#: top of the torso heights the topple term pays over, a little above where a motionless
+#: ant's torso rests; the bottom is the body's Sumo fall line (``sumo_fallen_z``)
+TOPPLE_TOP = 0.95
 
 
 class ProbeTerms(gymnasium.Wrapper):
@@ -53,6 +54,9 @@ class ProbeTerms(gymnasium.Wrapper):
         view = self.env.unwrapped
         return float(view.game.agents[1 - view.seat].torso_z(view.game.data))
 
+    def _topple_height(self, z: float) -> float:
+        return min(max(z, self.env.unwrapped.game.body.sumo_fallen_z), TOPPLE_TOP)
+
     def _gap(self) -> float:
         game = self.env.unwrapped.game
         a, b = (agent.com(game.data)[:2] for agent in game.agents)
@@ -62,7 +66,7 @@ class ProbeTerms(gymnasium.Wrapper):
         observation, info = self.env.reset(**kwargs)
         self.closest = self._gap()
         self.lowest = z = self._other_torso_z()
-        self.height = float(np.clip(z, *TOPPLE_RANGE))
+        self.height = self._topple_height(z)
         return observation, info
 
     def step(self, action):
@@ -74,14 +78,15 @@ class ProbeTerms(gymnasium.Wrapper):
         z = self._other_torso_z()
         self.lowest = min(self.lowest, z)
         info["opponent_lowest_z"] = self.lowest
-        height = float(np.clip(z, *TOPPLE_RANGE))
+        height = self._topple_height(z)
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
         return observation, reward - self.gap_weight * gap + topple, terminated, truncated, info
 
 
 class Progress(EpisodeProgress):
-    """Prints the closest gap, the contacts and the ring-outs, over recent episodes."""
+    """Prints the closest gap, the contacts, the wins and the other ant's lowest torso height,
+    over recent episodes."""
 
     def record(self, info: dict) -> tuple[float, bool, bool, float]:
         out = info.get("outcome") == "win"
