@@ -10,6 +10,11 @@ timesteps it prints, over the last 40 finished episodes: the mean closest gap, h
 the other ant, how many pushed it out of the ring or made it fall ("opponent out"), and the mean of
 the lowest height the other ant's torso reached ("opp lowest z"; it falls at 0.8 m).
 
+``--push-out-weight w`` adds ``w * r``, ``r`` the other ant's torso distance from the ring's
+centre: a static term, paid at every step for where the other ant stands, as ``-w * gap`` is for
+being close (the game's ``push_reward_weight`` pays the speed of that distance, only while it
+grows). ``--seat`` fixes the learner's seat (default ``random``, drawn every episode).
+
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
 little above where a motionless ant's torso rests (0.872 m), so the drop at the start pays
@@ -40,13 +45,21 @@ TOPPLE_TOP = 0.95
 
 
 class ProbeTerms(gymnasium.Wrapper):
-    """Adds ``-gap_weight * gap`` and the topple term to the reward; records the episode's
+    """Adds ``-gap_weight * gap``, the topple term and ``push_out_weight`` times the other ant's
+    distance from the centre to the reward; records the episode's
     closest gap and the other ant's lowest torso height."""
 
-    def __init__(self, env: SelfPlayEnv, gap_weight: float, topple_weight: float = 0.0) -> None:
+    def __init__(
+        self,
+        env: SelfPlayEnv,
+        gap_weight: float,
+        topple_weight: float = 0.0,
+        push_out_weight: float = 0.0,
+    ) -> None:
         super().__init__(env)
         self.gap_weight = gap_weight
         self.topple_weight = topple_weight
+        self.push_out_weight = push_out_weight
         self.closest = np.inf
         self.height = self.lowest = np.inf
 
@@ -81,7 +94,10 @@ class ProbeTerms(gymnasium.Wrapper):
         height = self._topple_height(z)
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
-        return observation, reward - self.gap_weight * gap + topple, terminated, truncated, info
+        view = self.env.unwrapped
+        out = self.push_out_weight * view.game.agents[1 - view.seat].torso_radius(view.game.data)
+        reward = reward - self.gap_weight * gap + topple + out
+        return observation, reward, terminated, truncated, info
 
 
 class Progress(EpisodeProgress):
@@ -108,6 +124,10 @@ def main() -> None:
     parser.add_argument(
         "--topple-weight", type=float, default=0.0, help="weight of the torso-sinking term"
     )
+    parser.add_argument(
+        "--push-out-weight", type=float, default=0.0, help="weight of the other ant's radius"
+    )
+    parser.add_argument("--seat", default="random", help="the learner's seat: 0, 1 or random")
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
     parser.add_argument(
@@ -127,16 +147,17 @@ def main() -> None:
         env = SelfPlayEnv(
             "sumo-ants",
             opponent=args.opponent,
-            seat="random",
+            seat=args.seat if args.seat == "random" else int(args.seat),
             alpha=args.alpha,
             randomization=args.randomization,
             **game_kwargs,
         )
-        return ProbeTerms(env, args.gap_weight, args.topple_weight)
+        return ProbeTerms(env, args.gap_weight, args.topple_weight, args.push_out_weight)
 
     model = preset_ppo(make, values, seed=args.seed)
     print(
         f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
+        f" push-out weight {args.push_out_weight}, seat {args.seat},"
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}, vs {args.opponent}"
     )
