@@ -127,7 +127,9 @@ def main() -> None:
     parser.add_argument(
         "--push-out-weight", type=float, default=0.0, help="weight of the other ant's radius"
     )
-    parser.add_argument("--seat", default="random", help="the learner's seat: 0, 1 or random")
+    parser.add_argument(
+        "--seat", default="random", choices=("0", "1", "random"), help="the learner's seat"
+    )
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
     parser.add_argument(
