@@ -35,6 +35,7 @@ import gymnasium
 import numpy as np
 import torch
 from _probe import EpisodeProgress, preset_ppo
+from sb3_selfplay.envs.bodies import AgentIndex
 
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
@@ -63,9 +64,12 @@ class ProbeTerms(gymnasium.Wrapper):
         self.closest = np.inf
         self.height = self.lowest = np.inf
 
-    def _other_torso_z(self) -> float:
+    def _other_agent(self) -> AgentIndex:
         view = self.env.unwrapped
-        return float(view.game.agents[1 - view.seat].torso_z(view.game.data))
+        return view.game.agents[1 - view.seat]
+
+    def _other_torso_z(self) -> float:
+        return float(self._other_agent().torso_z(self.env.unwrapped.game.data))
 
     def _topple_height(self, z: float) -> float:
         return min(max(z, self.env.unwrapped.game.body.sumo_fallen_z), TOPPLE_TOP)
@@ -94,8 +98,7 @@ class ProbeTerms(gymnasium.Wrapper):
         height = self._topple_height(z)
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
-        view = self.env.unwrapped
-        out = self.push_out_weight * view.game.agents[1 - view.seat].torso_radius(view.game.data)
+        out = self.push_out_weight * self._other_agent().torso_radius(self.env.unwrapped.game.data)
         reward = reward - self.gap_weight * gap + topple + out
         return observation, reward, terminated, truncated, info
 
