@@ -337,10 +337,13 @@ class SelfPlayCallback(CallbackList):
         :func:`sb3_selfplay.zoo.run_folder`). In an ``-optimize`` trial the self-play settings
         the trial sampled (δ, snapshot interval, annealing length) replace the given ones.
     :param snapshot_every: save a snapshot every this many rollouts (paper: 1).
-    :param anneal_timesteps: α goes from 1 to 0 over this many timesteps; by default over
-        ``anneal_rollouts`` rollouts.
+    :param anneal_timesteps: α goes from ``alpha_start`` to ``alpha_end`` over this many
+        timesteps; by default over ``anneal_rollouts`` rollouts.
     :param anneal_rollouts: used when ``anneal_timesteps`` is not given (paper: 500, 1000 for
         Kick and Defend).
+    :param alpha_start: α at the start of training (paper: 1).
+    :param alpha_end: α once the annealing is over (paper: 0; above 0 the exploration reward
+        keeps that weight for the rest of the run).
     :param curriculum_timesteps: raise randomization from ``randomization_start`` to 1 over this
         many timesteps; ``None`` leaves the envs' level alone.
     :param randomization_start: randomization level at the start of the curriculum.
@@ -368,6 +371,8 @@ class SelfPlayCallback(CallbackList):
         snapshot_every: int = 1,
         anneal_timesteps: int | None = None,
         anneal_rollouts: int = 500,
+        alpha_start: float = 1.0,
+        alpha_end: float = 0.0,
         curriculum_timesteps: int | None = None,
         randomization_start: float = 0.0,
         delta: float | None = None,
@@ -385,7 +390,9 @@ class SelfPlayCallback(CallbackList):
             self.snapshot_dir or ".", snapshot_every, name=name, verbose=verbose
         )
         self.anneal_rollouts = _positive_int(anneal_rollouts, "anneal_rollouts")
-        self.annealing = ExplorationAnnealing(anneal_timesteps or 0, verbose=verbose)
+        self.annealing = ExplorationAnnealing(
+            anneal_timesteps or 0, start=alpha_start, end=alpha_end, verbose=verbose
+        )
         self._anneal_from_rollouts = anneal_timesteps is None
         self.outcomes = OutcomeLogger(self.snapshot_dir, name=name)
         self.trial_params: dict = {}  # self-play settings taken from an rl-zoo3 -optimize trial

@@ -59,6 +59,10 @@ _COMMON: dict[str, Any] = {
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
     "log_std_init": -1.0,
     "snapshot_every": 1,
+    # α (the exploration reward's weight) goes from alpha_start to alpha_end over
+    # anneal_timesteps and stays at alpha_end after; the paper: 1 to 0
+    "alpha_start": 1.0,
+    "alpha_end": 0.0,
     # keyword arguments of the game (reward weights...), passed to every env of the run
     "game_kwargs": {},
     # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
@@ -260,6 +264,9 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         f"        curriculum_timesteps: {values['curriculum_timesteps']}",
         f"        snapshot_every: {values['snapshot_every']}",
     ]
+    for key, paper in (("alpha_start", 1.0), ("alpha_end", 0.0)):
+        if float(values[key]) != paper:
+            lines.append(f"        {key}: {float(values[key])}")
     if values["learning_rate_final"] is not None:
         lines += [
             f"        learning_rate_final: !!float {values['learning_rate_final']:g}",

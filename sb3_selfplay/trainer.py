@@ -261,6 +261,9 @@ class Member:
             str(run_dir / STORE),
             snapshot_every=int(hyperparams["snapshot_every"]),
             anneal_timesteps=int(hyperparams["anneal_timesteps"]),
+            # .get: runs made before these keys existed anneal from 1 to 0
+            alpha_start=float(hyperparams.get("alpha_start", 1.0)),
+            alpha_end=float(hyperparams.get("alpha_end", 0.0)),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
             delta=hyperparams["delta"],
             name=self.name,
@@ -456,6 +459,11 @@ def _resolve_hyperparams(
             isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
         ):
             raise TrainerError(f"{key} must be a number > 0 or None, got {value!r}")
+    for key in ("alpha_start", "alpha_end"):
+        value = values[key]
+        is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (is_number and 0 <= value <= 1):
+            raise TrainerError(f"{key} must be a number in [0, 1], got {value!r}")
     final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
     if (final is None) != (decay is None):
         raise TrainerError(
