@@ -391,7 +391,10 @@ class SelfPlayCallback(CallbackList):
         )
         self.anneal_rollouts = _positive_int(anneal_rollouts, "anneal_rollouts")
         self.annealing = ExplorationAnnealing(
-            anneal_timesteps or 0, start=alpha_start, end=alpha_end, verbose=verbose
+            anneal_timesteps or 0,
+            start=unit_interval(alpha_start, "alpha_start"),
+            end=unit_interval(alpha_end, "alpha_end"),
+            verbose=verbose,
         )
         self._anneal_from_rollouts = anneal_timesteps is None
         self.outcomes = OutcomeLogger(self.snapshot_dir, name=name)

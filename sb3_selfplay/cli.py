@@ -352,6 +352,8 @@ _PRESET_FLAGS = {
     "log_std_init": "log_std_init",
     "delta": "delta",
     "anneal_timesteps": "anneal_timesteps",
+    "alpha_start": "alpha_start",
+    "alpha_end": "alpha_end",
     "curriculum_timesteps": "curriculum_timesteps",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
@@ -793,7 +795,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--anneal-timesteps",
         type=_positive_int,
         default=None,
-        help="anneal the exploration reward from 1 to 0 over this many timesteps",
+        help="anneal the exploration reward's weight α from --alpha-start to --alpha-end over "
+        "this many timesteps",
+    )
+    preset_group.add_argument(
+        "--alpha-start", type=_unit_float, default=None, help="α at the start (paper: 1)"
+    )
+    preset_group.add_argument(
+        "--alpha-end",
+        type=_unit_float,
+        default=None,
+        help="α after the annealing, kept for the rest of the run (paper: 0)",
     )
     preset_group.add_argument(
         "--curriculum-timesteps",

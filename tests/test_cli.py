@@ -386,6 +386,8 @@ def test_train_rejects_bad_options(tmp_path, capsys):
     assert "exceeds the rollout size" in _error(capsys)
     assert main([*base, "--delta", "1.5"]) == 2
     assert "must be in [0, 1]" in _error(capsys)
+    assert main([*base, "--alpha-end", "1.5"]) == 2
+    assert "--alpha-end" in _error(capsys)
     assert main([*base, "--pool", "0"]) == 2
     assert "must be >= 1" in _error(capsys)
     not_a_dir = tmp_path / "file"
