@@ -188,6 +188,8 @@ class SumoGame(TwoPlayerGame):
             return
         radius, gap = self.radius, 0.3 + low / 2.0
         for seat, (x_low, x_high) in enumerate(((-radius + gap, -0.3), (0.3, radius - gap))):
+            if x_low > x_high:  # a ring too small for both margins: start between them
+                x_low = x_high = (x_low + x_high) / 2.0
             x = self.uniform(x_low, x_high)
             y_lim = np.sqrt(max(radius**2 - x**2, 0.0))
             y = self.uniform(-y_lim + gap, y_lim - gap) if y_lim > gap else 0.0

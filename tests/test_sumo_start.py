@@ -165,3 +165,10 @@ def test_the_practice_ring_is_not_checked_while_practice_bouts_are_off():
     game = make_game("sumo-ants", parallel=False, radius_range=(1.0, 1.5))
     game.reset(seed=0)
     assert 1.0 <= game.radius <= 1.5 and not game.practice_bout
+    # a 1 m ring leaves no room for both start margins (0.3 m from the centre, 0.8 m from the
+    # edge); the ants start between them instead of the draw failing, at construction too
+    small = make_game("sumo-ants", parallel=False, radius_range=(1.0, 1.0))
+    for seed in range(3):
+        small.reset(seed=seed)
+        xs = [small.agents[seat].torso_xy(small.data)[0] for seat in (0, 1)]
+        assert xs[0] < 0 < xs[1] and all(abs(x) < small.radius for x in xs)
