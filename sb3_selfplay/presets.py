@@ -264,8 +264,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         f"        curriculum_timesteps: {values['curriculum_timesteps']}",
         f"        snapshot_every: {values['snapshot_every']}",
     ]
-    for key, paper in (("alpha_start", 1.0), ("alpha_end", 0.0)):
-        if float(values[key]) != paper:
+    for key in ("alpha_start", "alpha_end"):  # written only where not the paper's 1 -> 0
+        if float(values[key]) != _COMMON[key]:
             lines.append(f"        {key}: {float(values[key])}")
     if values["learning_rate_final"] is not None:
         lines += [

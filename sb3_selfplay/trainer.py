@@ -434,6 +434,11 @@ def _seats(config: dict[str, Any]) -> str:
     return str(config["hyperparams"].get("seats", "shared"))
 
 
+def _is_number(value: Any) -> bool:
+    """An int or float as JSON gives it (a bool or a numeric string is not)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _resolve_hyperparams(
     env_id: str, algo: str, overrides: dict[str, Any] | None
 ) -> dict[str, Any]:
@@ -455,14 +460,11 @@ def _resolve_hyperparams(
         )
     for key in ("target_kl", "learning_rate_final"):
         value = values[key]
-        if value is not None and not (
-            isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
-        ):
+        if value is not None and not (_is_number(value) and value > 0):
             raise TrainerError(f"{key} must be a number > 0 or None, got {value!r}")
     for key in ("alpha_start", "alpha_end"):
         value = values[key]
-        is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not (is_number and 0 <= value <= 1):
+        if not (_is_number(value) and 0 <= value <= 1):
             raise TrainerError(f"{key} must be a number in [0, 1], got {value!r}")
     final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
     if (final is None) != (decay is None):
@@ -470,12 +472,7 @@ def _resolve_hyperparams(
             "learning_rate_final and learning_rate_timesteps go together: "
             f"got {final!r} and {decay!r}"
         )
-    if decay is not None and (
-        not isinstance(decay, (int, float))
-        or isinstance(decay, bool)
-        or int(decay) != decay
-        or decay < 1
-    ):
+    if decay is not None and (not _is_number(decay) or int(decay) != decay or decay < 1):
         raise TrainerError(f"learning_rate_timesteps must be an integer >= 1, got {decay!r}")
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
