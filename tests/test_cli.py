@@ -387,7 +387,7 @@ def test_train_rejects_bad_options(tmp_path, capsys):
     assert main([*base, "--delta", "1.5"]) == 2
     assert "must be in [0, 1]" in _error(capsys)
     assert main([*base, "--alpha-end", "1.5"]) == 2
-    assert "--alpha-end" in _error(capsys)
+    assert "argument --alpha-end: value must be in [0, 1], got '1.5'" in _error(capsys)
     assert main([*base, "--pool", "0"]) == 2
     assert "must be >= 1" in _error(capsys)
     not_a_dir = tmp_path / "file"
