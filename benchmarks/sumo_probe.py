@@ -15,6 +15,22 @@ centre: a static term, paid at every step for where the other ant stands, as ``-
 being close (the game's ``push_reward_weight`` pays the speed of that distance, only while it
 grows). ``--seat`` fixes the learner's seat (default ``random``, drawn every episode).
 
+``--drive-weight w`` adds ``-w * |xy - g|``, ``xy`` the learner's centre of mass and ``g`` the
+point where the ray from the learner's torso through the other's leaves the ring, fixed at
+reset: Run to Goal's static ``-|x - g|`` with the goal beyond the other ant, so that running to
+it shoves the other ant ahead (in Run to Goal the runners shoved a motionless ant up to 3.6 m).
+Its weight must pass 1 for the goal to outweigh the paper's ``-||xy||`` beyond the centre.
+
+``--lift-weight w`` adds ``w * max(0, z - 0.9)`` while the two touch, ``z`` the other ant's
+torso height (a motionless ant's rests at 0.872 m): the released Sumo ants push a motionless
+ant out by getting their legs under it, its torso 0.97-1.39 m high while they touch, and
+shove it once its feet have lost their grip. The line's "opp highest z" is the mean of the
+episodes' highest such height while touching.
+
+``--opponent-mass s`` scales the other ant's body masses and inertias by ``s`` (a lighter ant
+presses less on its feet, so it slides at a smaller push): does pushing a motionless ant out
+come within reach once the push it needs is smaller?
+
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
 little above where a motionless ant's torso rests (0.872 m), so the drop at the start pays
@@ -43,6 +59,9 @@ from sb3_selfplay.view import SelfPlayEnv
 #: top of the torso heights the topple term pays over, a little above where a motionless
 #: ant's torso rests; the bottom is the body's Sumo fall line (``sumo_fallen_z``)
 TOPPLE_TOP = 0.95
+#: the height above which the lift term pays for the other ant's torso, a little above where
+#: a motionless ant's rests (0.872 m)
+LIFT_FLOOR = 0.9
 
 
 class ProbeTerms(gymnasium.Wrapper):
@@ -56,8 +75,14 @@ class ProbeTerms(gymnasium.Wrapper):
         gap_weight: float,
         topple_weight: float = 0.0,
         push_out_weight: float = 0.0,
+        drive_weight: float = 0.0,
+        lift_weight: float = 0.0,
     ) -> None:
         super().__init__(env)
+        self.drive_weight = drive_weight
+        self.lift_weight = lift_weight
+        self.highest = 0.0
+        self.goal = np.zeros(2)
         self.gap_weight = gap_weight
         self.topple_weight = topple_weight
         self.push_out_weight = push_out_weight
@@ -79,8 +104,21 @@ class ProbeTerms(gymnasium.Wrapper):
         a, b = (agent.com(game.data)[:2] for agent in game.agents)
         return float(np.linalg.norm(a - b))
 
+    def _drive_goal(self) -> np.ndarray:
+        """Where the ray from the learner's torso through the other's leaves the ring."""
+        view = self.env.unwrapped
+        game = view.game
+        me = game.agents[view.seat].torso_xy(game.data)
+        direction = self._other_agent().torso_xy(game.data) - me
+        direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
+        along = float(me @ direction)
+        t = -along + np.sqrt(along**2 - float(me @ me) + game.radius**2)
+        return me + t * direction
+
     def reset(self, **kwargs):
         observation, info = self.env.reset(**kwargs)
+        self.goal = self._drive_goal()
+        self.highest = 0.0
         self.closest = self._gap()
         self.lowest = z = self._other_torso_z()
         self.height = self._topple_height(z)
@@ -95,11 +133,19 @@ class ProbeTerms(gymnasium.Wrapper):
         z = self._other_torso_z()
         self.lowest = min(self.lowest, z)
         info["opponent_lowest_z"] = self.lowest
+        if self.env.unwrapped.game.touching(0, 1):
+            self.highest = max(self.highest, z)
+            reward += self.lift_weight * max(0.0, z - LIFT_FLOOR)
+        info["opponent_highest_z"] = self.highest
         height = self._topple_height(z)
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
         out = self.push_out_weight * self._other_agent().torso_radius(self.env.unwrapped.game.data)
         reward = reward - self.gap_weight * gap + topple + out
+        if self.drive_weight:
+            view = self.env.unwrapped
+            my_xy = view.game.agents[view.seat].com(view.game.data)[:2]
+            reward -= self.drive_weight * float(np.linalg.norm(my_xy - self.goal))
         return observation, reward, terminated, truncated, info
 
 
@@ -107,16 +153,18 @@ class Progress(EpisodeProgress):
     """Prints the closest gap, the contacts, the wins and the other ant's lowest torso height,
     over recent episodes."""
 
-    def record(self, info: dict) -> tuple[float, bool, bool, float]:
+    def record(self, info: dict) -> tuple[float, bool, bool, float, float]:
         out = info.get("outcome") == "win"
-        return info["closest_gap"], info["touched"], out, info["opponent_lowest_z"]
+        lowest, highest = info["opponent_lowest_z"], info["opponent_highest_z"]
+        return info["closest_gap"], info["touched"], out, lowest, highest
 
-    def describe(self, recent: list[tuple[float, bool, bool, float]]) -> str:
+    def describe(self, recent: list[tuple[float, bool, bool, float, float]]) -> str:
         return (
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
             f"  opp lowest z {np.mean([e[3] for e in recent]):5.3f} m"
+            f"  opp highest z {np.mean([e[4] for e in recent if e[1]] or [0.0]):5.3f} m"
         )
 
 
@@ -132,6 +180,15 @@ def main() -> None:
     )
     parser.add_argument(
         "--seat", default="random", choices=("0", "1", "random"), help="the learner's seat"
+    )
+    parser.add_argument(
+        "--drive-weight", type=float, default=0.0, help="weight of the goal beyond the other ant"
+    )
+    parser.add_argument(
+        "--lift-weight", type=float, default=0.0, help="weight of the other ant's torso lifted"
+    )
+    parser.add_argument(
+        "--opponent-mass", type=float, default=1.0, help="scale of the other ant's masses"
     )
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
@@ -157,12 +214,31 @@ def main() -> None:
             randomization=args.randomization,
             **game_kwargs,
         )
-        return ProbeTerms(env, args.gap_weight, args.topple_weight, args.push_out_weight)
+        return ProbeTerms(
+            env,
+            args.gap_weight,
+            topple_weight=args.topple_weight,
+            push_out_weight=args.push_out_weight,
+            drive_weight=args.drive_weight,
+            lift_weight=args.lift_weight,
+        )
 
-    model = preset_ppo(make, values, seed=args.seed)
+    def make_scaled() -> gymnasium.Env:
+        env = make()
+        view = env.unwrapped
+        other = view.game.agents[1 - view.seat].body_ids
+        view.game.model.body_mass[other] *= args.opponent_mass
+        view.game.model.body_inertia[other] *= args.opponent_mass
+        return env
+
+    if args.opponent_mass != 1.0 and args.seat == "random":
+        parser.error("--opponent-mass needs a fixed --seat")
+    model = preset_ppo(make_scaled, values, seed=args.seed)
     print(
         f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
-        f" push-out weight {args.push_out_weight}, seat {args.seat},"
+        f" push-out weight {args.push_out_weight}, drive weight {args.drive_weight},"
+        f" lift weight {args.lift_weight}, opponent mass x{args.opponent_mass},"
+        f" seat {args.seat},"
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}, vs {args.opponent}"
     )
