@@ -11,7 +11,7 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     # Headless machines: render offscreen with EGL unless the user chose a backend.
     os.environ["MUJOCO_GL"] = "egl"
 
-from ._checks import unit_interval  # noqa: E402
+from ._checks import positive_fraction, unit_interval  # noqa: E402
 from .game import SYMMETRIC_ROLES, GameResult, TwoPlayerGame, mix_rewards  # noqa: E402
 from .kick_and_defend import KickAndDefendGame  # noqa: E402
 from .parallel import ParallelGame  # noqa: E402
@@ -30,6 +30,7 @@ __all__ = [
     "YouShallNotPassGame",
     "make_game",
     "mix_rewards",
+    "positive_fraction",
     "unit_interval",
 ]
 

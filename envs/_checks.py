@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["non_negative", "unit_interval"]
+__all__ = ["non_negative", "positive_fraction", "unit_interval"]
 
 
 def unit_interval(value: float, what: str, hint: str = "") -> float:
@@ -40,4 +40,21 @@ def non_negative(value: float, what: str, allow_inf: bool = False) -> float:
     if not (number >= 0.0 and (number < float("inf") or allow_inf)):
         bound = "a number >= 0 (inf allowed)" if allow_inf else "a finite number >= 0"
         raise ValueError(f"{what} must be {bound}, got {value!r}")
+    return number
+
+
+def positive_fraction(value: float, what: str) -> float:
+    """Check that ``value`` is a number in (0, 1] (a share or scale that cannot be zero).
+
+    :param value: the value to check.
+    :param what: its name, for the error message.
+    :return: ``value`` as a float.
+    :raises ValueError: unless ``0 < value <= 1`` (a NaN fails too).
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number in (0, 1], got {value!r}") from None
+    if not 0.0 < number <= 1.0:
+        raise ValueError(f"{what} must be in (0, 1], got {value!r}")
     return number

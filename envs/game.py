@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from ._checks import non_negative, unit_interval
+from ._checks import non_negative, positive_fraction, unit_interval
 from .bodies import AgentIndex
 from .scene import Scene
 
@@ -149,6 +149,10 @@ class TwoPlayerGame:
         self.data: mujoco.MjData = self.scene.data
         self.agents: tuple[AgentIndex, AgentIndex] = self.scene.agents
         self.dt = self.model.opt.timestep * self.frame_skip
+        # the bodies' masses and inertias as built, the base of set_mass_scale
+        self._built_mass = self.model.body_mass.copy()
+        self._built_inertia = self.model.body_inertia.copy()
+        self.mass_scales = [1.0, 1.0]
         self.metadata = {**type(self).metadata, "render_fps": int(np.round(1.0 / self.dt))}
         body = self.agents[0].body  # both seats have the same kind of body in every game
         self.forward_reward_weight = non_negative(forward_reward_weight, "forward_reward_weight")
@@ -241,6 +245,27 @@ class TwoPlayerGame:
     def set_randomization(self, level: float) -> None:
         """Set the randomization level in [0, 1]; it takes effect at the next reset."""
         self.randomization = unit_interval(level, "randomization")
+
+    def set_mass_scale(self, seat: int, scale: float) -> None:
+        """Scale one agent's body masses and inertias, relative to the game as built.
+
+        A lighter body presses less on its feet, so a smaller push slides it: a handicap for
+        curricula (1, the default, is the game itself; not the paper's). Takes effect at the
+        next step; ``mass_scales[seat]`` holds the current scale.
+
+        :param seat: 0 or 1.
+        :param scale: in (0, 1].
+        :raises ValueError: for another seat or scale.
+        """
+        if seat not in SEATS:
+            raise ValueError(f"seat must be 0 or 1, got {seat!r}")
+        value = positive_fraction(scale, "mass scale")
+        if value == self.mass_scales[seat]:
+            return
+        bodies = self.agents[seat].body_ids
+        self.model.body_mass[bodies] = self._built_mass[bodies] * value
+        self.model.body_inertia[bodies] = self._built_inertia[bodies] * value
+        self.mass_scales[seat] = value
 
     def uniform(self, low: float, high: float) -> float:
         """Draw from ``U(low, high)`` narrowed around its middle by the randomization level."""

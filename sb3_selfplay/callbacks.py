@@ -21,12 +21,13 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-from .envs import unit_interval
+from .envs import positive_fraction, unit_interval
 from .store import SnapshotStore
 
 __all__ = [
     "ExplorationAnnealing",
     "LearningRateDecay",
+    "OpponentHandicap",
     "OutcomeLogger",
     "RandomizationCurriculum",
     "SelfPlayCallback",
@@ -322,6 +323,29 @@ class OutcomeLogger(BaseCallback):
         return self.totals["win"] / total if total else float("nan")
 
 
+class OpponentHandicap(_EnvSchedule):
+    """Raise the opponent's mass scale linearly from ``start`` to ``end`` over ``timesteps``
+    (a handicap curriculum; not the paper's).
+
+    A lighter opponent presses less on its feet and slides at a smaller push, so pushing wins
+    (Sumo) come within reach of an early policy; as the scale rises to 1 the push they need
+    grows to the game's own. The views scale their opponent's body masses and inertias
+    (``set_opponent_mass_scale``); the learner's body keeps its own.
+
+    :param timesteps: timesteps over which the scale goes from ``start`` to ``end``.
+    :param start: the scale at the start of training, in (0, 1].
+    :param end: the scale after ``timesteps``, in (0, 1].
+    :param verbose: verbosity.
+    """
+
+    method = "set_opponent_mass_scale"
+    log_key = "selfplay/opponent_mass"
+
+    def __init__(self, timesteps: int, start: float, end: float = 1.0, verbose: int = 0) -> None:
+        start = positive_fraction(start, "opponent_mass_start")
+        super().__init__(timesteps, start, positive_fraction(end, "end"), verbose)
+
+
 class SelfPlayCallback(CallbackList):
     """The paper's self-play loop wired to view envs, with sensible defaults.
 
@@ -347,6 +371,12 @@ class SelfPlayCallback(CallbackList):
     :param curriculum_timesteps: raise randomization from ``randomization_start`` to 1 over this
         many timesteps; ``None`` leaves the envs' level alone.
     :param randomization_start: randomization level at the start of the curriculum.
+    :param opponent_mass_start: the opponent's mass scale at the start of training, in (0, 1]
+        (:class:`OpponentHandicap`; not the paper's); it rises linearly to 1 over
+        ``opponent_mass_timesteps``. Default 1: the game as is, and the envs' scale is left
+        alone.
+    :param opponent_mass_timesteps: timesteps of that rise; default the curriculum's
+        (``curriculum_timesteps``).
     :param delta: opponent sampling threshold pushed to the envs (``None``: keep theirs).
     :param name: policy name in the store.
     :param pool: the store members the envs draw opponents from (``None``: every member; an
@@ -375,6 +405,8 @@ class SelfPlayCallback(CallbackList):
         alpha_end: float = 0.0,
         curriculum_timesteps: int | None = None,
         randomization_start: float = 0.0,
+        opponent_mass_start: float = 1.0,
+        opponent_mass_timesteps: int | None = None,
         delta: float | None = None,
         name: str = "main",
         pool: list[str] | None = None,
@@ -406,6 +438,16 @@ class SelfPlayCallback(CallbackList):
                 curriculum_timesteps, start=randomization_start
             )
             callbacks.append(self.curriculum)
+        self.handicap: OpponentHandicap | None = None
+        if positive_fraction(opponent_mass_start, "opponent_mass_start") < 1.0:
+            timesteps = opponent_mass_timesteps or curriculum_timesteps
+            if timesteps is None:
+                raise ValueError(
+                    "opponent_mass_start below 1 needs opponent_mass_timesteps "
+                    "(or curriculum_timesteps) for the scale to rise over"
+                )
+            self.handicap = OpponentHandicap(timesteps, opponent_mass_start)
+            callbacks.append(self.handicap)
         self.learning_rate: LearningRateDecay | None = None
         if learning_rate_final is not None:
             if learning_rate_timesteps is None:

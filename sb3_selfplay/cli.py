@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .envs import GAMES, TwoPlayerGame, make_game, unit_interval
+from .envs import GAMES, TwoPlayerGame, make_game, positive_fraction, unit_interval
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
@@ -99,6 +99,14 @@ def _unit_float(value: str) -> float:
     """Parse a float in [0, 1]."""
     try:
         return unit_interval(value, "value")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive_fraction(value: str) -> float:
+    """Parse a float in (0, 1]."""
+    try:
+        return positive_fraction(value, "value")
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -355,6 +363,7 @@ _PRESET_FLAGS = {
     "alpha_start": "alpha_start",
     "alpha_end": "alpha_end",
     "curriculum_timesteps": "curriculum_timesteps",
+    "opponent_mass_start": "opponent_mass_start",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
     "game_kwargs": "game_kwargs",
@@ -813,6 +822,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="raise world randomization from 0 to 1 over this many "
         "timesteps (0: full randomization throughout)",
+    )
+    preset_group.add_argument(
+        "--opponent-mass-start",
+        type=_positive_fraction,
+        default=None,
+        help="scale in (0, 1] of the opponent's masses at the start, rising to 1 over "
+        "--curriculum-timesteps (a handicap; default 1: none)",
     )
     preset_group.add_argument(
         "--seats",

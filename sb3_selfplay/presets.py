@@ -63,6 +63,9 @@ _COMMON: dict[str, Any] = {
     # anneal_timesteps and stays at alpha_end after; the paper: 1 to 0
     "alpha_start": 1.0,
     "alpha_end": 0.0,
+    # the opponent's mass scale at the start (a handicap, callbacks.OpponentHandicap; not the
+    # paper's): it rises linearly to 1 over curriculum_timesteps. 1: the game as is
+    "opponent_mass_start": 1.0,
     # keyword arguments of the game (reward weights...), passed to every env of the run
     "game_kwargs": {},
     # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
@@ -264,7 +267,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         f"        curriculum_timesteps: {values['curriculum_timesteps']}",
         f"        snapshot_every: {values['snapshot_every']}",
     ]
-    for key in ("alpha_start", "alpha_end"):  # written only where not the paper's 1 -> 0
+    # written only where not the paper's (alpha 1 -> 0, no handicap)
+    for key in ("alpha_start", "alpha_end", "opponent_mass_start"):
         if float(values[key]) != _COMMON[key]:
             lines.append(f"        {key}: {float(values[key])}")
     if values["learning_rate_final"] is not None:

@@ -265,6 +265,8 @@ class Member:
             alpha_start=float(hyperparams.get("alpha_start", 1.0)),
             alpha_end=float(hyperparams.get("alpha_end", 0.0)),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
+            opponent_mass_start=float(hyperparams.get("opponent_mass_start", 1.0)),
+            opponent_mass_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
             delta=hyperparams["delta"],
             name=self.name,
             pool=list(spec.opponents),
@@ -466,6 +468,13 @@ def _resolve_hyperparams(
         value = values[key]
         if not (_is_number(value) and 0 <= value <= 1):
             raise TrainerError(f"{key} must be a number in [0, 1], got {value!r}")
+    mass = values["opponent_mass_start"]
+    if not (_is_number(mass) and 0 < mass <= 1):
+        raise TrainerError(f"opponent_mass_start must be a number in (0, 1], got {mass!r}")
+    if mass < 1 and not int(values["curriculum_timesteps"]):
+        raise TrainerError(
+            "opponent_mass_start below 1 rises to 1 over curriculum_timesteps, which is 0"
+        )
     final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
     if (final is None) != (decay is None):
         raise TrainerError(

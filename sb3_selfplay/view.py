@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
+from .envs import TwoPlayerGame, make_game, mix_rewards, positive_fraction, unit_interval
 from .opponents import NonFiniteActionError, Opponent, RandomOpponent, make_opponent
 from .registration import ENV_IDS, ViewSpec
 from .sampling import OpponentSampler, shared_cache, validate_fixed_opponents, validate_pool
@@ -62,6 +62,10 @@ class SelfPlayEnv(gymnasium.Env):
         -> share of episodes (``{"zero": 0.1}``: one episode in ten against a motionless body);
         default none, the paper's sampling. Used whenever the opponent is a snapshot directory
         (also one set later by a callback).
+    :param opponent_mass_scale: scale in (0, 1] of the opponent's body masses and inertias, a
+        handicap (a lighter body slides at a smaller push; not the paper's); default 1, the
+        game itself. Raised towards 1 by a callback (``SelfPlayCallback(opponent_mass_start=)``).
+        Takes effect at the next reset; the learner's body always keeps its own.
     :param game_kwargs: further keyword arguments of the game (``max_steps``,
         ``radius_range``...).
     """
@@ -83,6 +87,7 @@ class SelfPlayEnv(gymnasium.Env):
         opponent_deterministic: bool = False,
         cache_size: int | None = None,
         fixed_opponents: dict[str, float] | None = None,
+        opponent_mass_scale: float = 1.0,
         **game_kwargs: Any,
     ) -> None:
         self.game: TwoPlayerGame = make_game(
@@ -102,6 +107,7 @@ class SelfPlayEnv(gymnasium.Env):
         self.observation_space = self.game.observation_spaces[self.seat]
         self.action_space = self.game.action_spaces[self.seat]
         self.set_alpha(alpha)
+        self.set_opponent_mass_scale(opponent_mass_scale)
         self.delta = delta
         self.initial_opponent = initial_opponent
         self.pool = validate_pool(pool)
@@ -131,6 +137,10 @@ class SelfPlayEnv(gymnasium.Env):
     def set_randomization(self, level: float) -> None:
         """Set the world randomization level (takes effect at the next reset)."""
         self.game.set_randomization(level)
+
+    def set_opponent_mass_scale(self, scale: float) -> None:
+        """Set the scale of the opponent's masses and inertias (takes effect at the next reset)."""
+        self.opponent_mass_scale = positive_fraction(scale, "opponent_mass_scale")
 
     def set_opponent_source(
         self, source: Any, delta: float | None = None, pool: list[str] | None = None
@@ -177,6 +187,8 @@ class SelfPlayEnv(gymnasium.Env):
         super().reset(seed=seed)
         if self._seat_choice == "random":
             self.seat = int(self.np_random.integers(2))
+        self.game.set_mass_scale(self.seat, 1.0)
+        self.game.set_mass_scale(1 - self.seat, self.opponent_mass_scale)
         game_seed = None if seed is None else int(self.np_random.integers(2**31))
         observations, _ = self.game.reset(seed=game_seed)
         if self._sampler is not None:

@@ -1,0 +1,148 @@
+"""How a player's Sumo Ants games against a motionless ant go: what touches what, how high the
+other ant's torso is while they touch, how fast the player moves into it.
+
+The player takes seat 0, ``zero`` seat 1, at the game's randomization level (default 1, the
+measured game). Per game it prints the outcome, the steps, the first step with contact, how far
+the other ant's centre of mass moved from its start, the other ant's
+torso height averaged over the steps with contact (a motionless ant's rests at 0.872 m), the
+player's speed toward the other ant over the same steps, and the body pairs in contact most
+often; then the same averaged over the games that the player won and over the others.
+
+    python benchmarks/sumo_contact.py                      # the released v1 agent
+    python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from _common import default_zoo
+from sb3_selfplay.envs import make_game
+
+from sb3_selfplay.opponents import make_opponent
+from sb3_selfplay.reference import load_reference_agent
+
+RELEASED = "agent-zoo_sumo_ants_agent_parameters-v1.pkl"
+
+
+@dataclass
+class Game:
+    """What one game showed."""
+
+    outcome: str
+    steps: int
+    first_contact: int | None
+    other_moved: float
+    other_z_touching: float
+    speed_toward: float
+    pairs: list[tuple[tuple[str, str], int]] = field(default_factory=list)
+
+
+def _body_names(model: mujoco.MjModel) -> list[str]:
+    """Each body's name; a foot (unnamed in the released XML) is named after its leg."""
+    names = []
+    for body in range(model.nbody):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if name is None:
+            parent = model.body_parentid[body]
+            name = f"{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, parent)}_foot"
+        names.append(name)
+    return names
+
+
+def play(player, game, seed: int) -> Game:
+    """One game of ``player`` (seat 0) against ``zero`` (seat 1)."""
+    zero = make_opponent("zero", game.observation_spaces[1], game.action_spaces[1])
+    names = _body_names(game.model)
+    seat_of = np.full(game.model.nbody, -1)
+    for seat, agent in enumerate(game.agents):
+        seat_of[agent.body_ids] = seat
+    observations, _ = game.reset(seed=seed)
+    if hasattr(player, "reset"):
+        player.reset()
+    start = game.agents[1].com(game.data)[:2].copy()
+    pairs: collections.Counter = collections.Counter()
+    heights, speeds, first = [], [], None
+    while True:
+        before = game.agents[0].com(game.data)[:2].copy()
+        actions = [player.act(observations[0]), zero.act(observations[1])]
+        observations, terminated, truncated, infos = game.step(actions)
+        data = game.data
+        touching = False
+        for contact in data.contact[: data.ncon]:
+            a, b = (game.model.geom_bodyid[g] for g in (contact.geom1, contact.geom2))
+            if {seat_of[a], seat_of[b]} == {0, 1}:
+                touching = True
+                pairs[tuple(sorted((names[a], names[b])))] += 1
+        if touching:
+            first = game.steps if first is None else first
+            me, other = (agent.com(data)[:2] for agent in game.agents)
+            toward = (other - me) / max(float(np.linalg.norm(other - me)), 1e-9)
+            heights.append(game.agents[1].torso_z(data))
+            speeds.append(float((me - before) @ toward) / game.dt)
+        if terminated or truncated:
+            break
+    moved = float(np.linalg.norm(game.agents[1].com(game.data)[:2] - start))
+    return Game(
+        outcome=infos[0].get("outcome", "draw"),
+        steps=game.steps,
+        first_contact=first,
+        other_moved=moved,
+        other_z_touching=float(np.mean(heights)) if heights else float("nan"),
+        speed_toward=float(np.mean(speeds)) if speeds else float("nan"),
+        pairs=pairs.most_common(3),
+    )
+
+
+def _summary(label: str, games: list[Game]) -> str:
+    if not games:
+        return f"{label}: none"
+    touched = [g for g in games if g.first_contact is not None]
+    z = np.mean([g.other_z_touching for g in touched]) if touched else float("nan")
+    speed = np.mean([g.speed_toward for g in touched]) if touched else float("nan")
+    return (
+        f"{label}: {len(games)} games, contact in {len(touched)}, other ant moved"
+        f" {np.mean([g.other_moved for g in games]):.2f} m, its torso while touching {z:.3f} m,"
+        f" speed toward it while touching {speed:.2f} m/s"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--player", default=None, help="a snapshot file (default: the released v1 agent)"
+    )
+    parser.add_argument("--zoo", default=str(default_zoo()), help="folder of the released files")
+    parser.add_argument("--games", type=int, default=20)
+    parser.add_argument("--randomization", type=float, default=1.0)
+    args = parser.parse_args()
+    game = make_game("sumo-ants", parallel=False, randomization=args.randomization)
+    if args.player is None:
+        player = load_reference_agent(f"{args.zoo}/{RELEASED}", "sumo-ants", seat=0)
+        label = f"released {RELEASED}"
+    else:
+        player = make_opponent(
+            args.player, game.observation_spaces[0], game.action_spaces[0], deterministic=True
+        )
+        label = args.player
+    print(f"{label} (seat 0) vs zero, randomization {args.randomization}")
+    games = []
+    for index in range(args.games):
+        result = play(player, game, seed=1000 + index)
+        games.append(result)
+        print(
+            f"game {index:2d}: {result.outcome:4s} {result.steps:3d} steps, first contact"
+            f" {result.first_contact}, other ant moved {result.other_moved:.2f} m, its torso"
+            f" while touching {result.other_z_touching:.3f} m, speed toward it"
+            f" {result.speed_toward:.2f} m/s, {result.pairs}"
+        )
+    print(_summary("won", [g for g in games if g.outcome == "win"]))
+    print(_summary("not won", [g for g in games if g.outcome != "win"]))
+
+
+if __name__ == "__main__":
+    main()
