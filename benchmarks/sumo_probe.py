@@ -29,7 +29,10 @@ episodes' highest such height while touching.
 
 ``--opponent-mass s`` scales the other ant's body masses and inertias by ``s`` (a lighter ant
 presses less on its feet, so it slides at a smaller push): does pushing a motionless ant out
-come within reach once the push it needs is smaller?
+come within reach once the push it needs is smaller? With ``--opponent-mass-final f`` the scale
+goes linearly from ``s`` to ``f`` over ``--mass-timesteps`` (set at each rollout's start) and
+stays at ``f``: does what was learned against a light ant carry over to a heavier one? The
+line then starts with the scale of the moment.
 
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
@@ -52,7 +55,9 @@ import numpy as np
 import torch
 from _probe import EpisodeProgress, preset_ppo
 from sb3_selfplay.envs.bodies import AgentIndex
+from stable_baselines3.common.callbacks import CallbackList
 
+from sb3_selfplay.callbacks import OpponentHandicap
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
@@ -158,8 +163,11 @@ class Progress(EpisodeProgress):
         lowest, highest = info["opponent_lowest_z"], info["opponent_highest_z"]
         return info["closest_gap"], info["touched"], out, lowest, highest
 
+    describe_scale = staticmethod(lambda: "")
+
     def describe(self, recent: list[tuple[float, bool, bool, float, float]]) -> str:
         return (
+            f"{self.describe_scale()}"
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
@@ -190,6 +198,10 @@ def main() -> None:
     parser.add_argument(
         "--opponent-mass", type=float, default=1.0, help="scale of the other ant's masses"
     )
+    parser.add_argument(
+        "--opponent-mass-final", type=float, default=None, help="the mass scale at the end"
+    )
+    parser.add_argument("--mass-timesteps", type=int, default=1_500_000)
     parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
     parser.add_argument("--opponent", default="zero")
     parser.add_argument(
@@ -223,26 +235,24 @@ def main() -> None:
             lift_weight=args.lift_weight,
         )
 
-    def make_scaled() -> gymnasium.Env:
-        env = make()
-        view = env.unwrapped
-        other = view.game.agents[1 - view.seat].body_ids
-        view.game.model.body_mass[other] *= args.opponent_mass
-        view.game.model.body_inertia[other] *= args.opponent_mass
-        return env
-
-    if args.opponent_mass != 1.0 and args.seat == "random":
+    final = args.opponent_mass if args.opponent_mass_final is None else args.opponent_mass_final
+    if (args.opponent_mass, final) != (1.0, 1.0) and args.seat == "random":
         parser.error("--opponent-mass needs a fixed --seat")
-    model = preset_ppo(make_scaled, values, seed=args.seed)
+    model = preset_ppo(make, values, seed=args.seed)
+    # the library's handicap (SelfPlayEnv.set_opponent_mass_scale at each rollout's start)
+    mass = OpponentHandicap(args.mass_timesteps, args.opponent_mass, final)
+    progress = Progress(args.every)
+    progress.describe_scale = lambda: f"mass x{mass.value:.2f} "
     print(
         f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
         f" push-out weight {args.push_out_weight}, drive weight {args.drive_weight},"
-        f" lift weight {args.lift_weight}, opponent mass x{args.opponent_mass},"
+        f" lift weight {args.lift_weight}, opponent mass x{args.opponent_mass} -> x{final}"
+        f" over {args.mass_timesteps},"
         f" seat {args.seat},"
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}, vs {args.opponent}"
     )
-    model.learn(args.timesteps, callback=Progress(args.every))
+    model.learn(args.timesteps, callback=CallbackList([mass, progress]))
 
 
 if __name__ == "__main__":
