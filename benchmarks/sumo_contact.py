@@ -6,7 +6,9 @@ measured game). Per game it prints the outcome, the steps, the first step with c
 the other ant's centre of mass moved from its start, the other ant's
 torso height averaged over the steps with contact (a motionless ant's rests at 0.872 m), the
 player's speed toward the other ant over the same steps, and the body pairs in contact most
-often; then the same averaged over the games that the player won and over the others.
+often; then the same averaged over the games that the player won and over the others. Steps
+before ``--settle`` (default 50: the drop onto the ring takes about 40) are left out of the
+contact figures, so that a contact while the ants still fall does not count as a lift.
 
     python benchmarks/sumo_contact.py                      # the released v1 agent
     python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors
@@ -54,8 +56,9 @@ def _body_names(model: mujoco.MjModel) -> list[str]:
     return names
 
 
-def play(player, game, seed: int) -> Game:
-    """One game of ``player`` (seat 0) against ``zero`` (seat 1)."""
+def play(player, game, seed: int, settle: int = 50) -> Game:
+    """One game of ``player`` (seat 0) against ``zero`` (seat 1); contacts count from step
+    ``settle`` on."""
     zero = make_opponent("zero", game.observation_spaces[1], game.action_spaces[1])
     names = _body_names(game.model)
     seat_of = np.full(game.model.nbody, -1)
@@ -73,7 +76,8 @@ def play(player, game, seed: int) -> Game:
         observations, terminated, truncated, infos = game.step(actions)
         data = game.data
         touching = False
-        for contact in data.contact[: data.ncon]:
+        landed = game.steps >= settle
+        for contact in data.contact[: data.ncon] if landed else ():
             a, b = (game.model.geom_bodyid[g] for g in (contact.geom1, contact.geom2))
             if {seat_of[a], seat_of[b]} == {0, 1}:
                 touching = True
@@ -119,6 +123,7 @@ def main() -> None:
     parser.add_argument("--zoo", default=str(default_zoo()), help="folder of the released files")
     parser.add_argument("--games", type=int, default=20)
     parser.add_argument("--randomization", type=float, default=1.0)
+    parser.add_argument("--settle", type=int, default=50, help="steps before contacts count")
     args = parser.parse_args()
     game = make_game("sumo-ants", parallel=False, randomization=args.randomization)
     if args.player is None:
@@ -132,7 +137,7 @@ def main() -> None:
     print(f"{label} (seat 0) vs zero, randomization {args.randomization}")
     games = []
     for index in range(args.games):
-        result = play(player, game, seed=1000 + index)
+        result = play(player, game, seed=1000 + index, settle=args.settle)
         games.append(result)
         print(
             f"game {index:2d}: {result.outcome:4s} {result.steps:3d} steps, first contact"
