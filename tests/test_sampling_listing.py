@@ -130,9 +130,14 @@ def test_removed_folder_and_bad_files(tmp_path):
 
 
 def test_views_of_one_process_share_one_cache(tmp_path, counting_loads):
+    import gc
+
     from sb3_selfplay.sampling import shared_cache
     from sb3_selfplay.view import SelfPlayEnv
 
+    # views of earlier tests, unreachable but still in reference cycles, would count as owners
+    # without a bound (cache_size None) until the collector frees them
+    gc.collect()
     probe = SelfPlayEnv("sumo-ants", opponent="zero")
     store = SnapshotStore(tmp_path)
     policy = ActorCriticPolicy(
