@@ -65,8 +65,7 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
     for seat, agent in enumerate(game.agents):
         seat_of[agent.body_ids] = seat
     observations, _ = game.reset(seed=seed)
-    if hasattr(player, "reset"):
-        player.reset()
+    player.reset()
     start = game.agents[1].com(game.data)[:2].copy()
     pairs: collections.Counter = collections.Counter()
     heights, speeds, first = [], [], None

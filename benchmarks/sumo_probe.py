@@ -122,7 +122,8 @@ class ProbeTerms(gymnasium.Wrapper):
 
     def reset(self, **kwargs):
         observation, info = self.env.reset(**kwargs)
-        self.goal = self._drive_goal()
+        if self.drive_weight:
+            self.goal = self._drive_goal()
         self.highest = 0.0
         self.closest = self._gap()
         self.lowest = z = self._other_torso_z()
@@ -156,18 +157,20 @@ class ProbeTerms(gymnasium.Wrapper):
 
 class Progress(EpisodeProgress):
     """Prints the closest gap, the contacts, the wins and the other ant's lowest torso height,
-    over recent episodes."""
+    over recent episodes; first the opponent's mass scale of the moment, given a handicap."""
+
+    def __init__(self, every: int, handicap: OpponentHandicap | None = None) -> None:
+        super().__init__(every)
+        self.handicap = handicap
 
     def record(self, info: dict) -> tuple[float, bool, bool, float, float]:
         out = info.get("outcome") == "win"
         lowest, highest = info["opponent_lowest_z"], info["opponent_highest_z"]
         return info["closest_gap"], info["touched"], out, lowest, highest
 
-    describe_scale = staticmethod(lambda: "")
-
     def describe(self, recent: list[tuple[float, bool, bool, float, float]]) -> str:
         return (
-            f"{self.describe_scale()}"
+            f"{'' if self.handicap is None else f'mass x{self.handicap.value:.2f} '}"
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
@@ -236,13 +239,12 @@ def main() -> None:
         )
 
     final = args.opponent_mass if args.opponent_mass_final is None else args.opponent_mass_final
-    if (args.opponent_mass, final) != (1.0, 1.0) and args.seat == "random":
-        parser.error("--opponent-mass needs a fixed --seat")
     model = preset_ppo(make, values, seed=args.seed)
-    # the library's handicap (SelfPlayEnv.set_opponent_mass_scale at each rollout's start)
-    mass = OpponentHandicap(args.mass_timesteps, args.opponent_mass, final)
-    progress = Progress(args.every)
-    progress.describe_scale = lambda: f"mass x{mass.value:.2f} "
+    # the library's handicap: each view lightens whichever seat its opponent takes, from the
+    # next reset on (SelfPlayEnv.set_opponent_mass_scale, pushed at each rollout's start)
+    scaled = (args.opponent_mass, final) != (1.0, 1.0)
+    mass = OpponentHandicap(args.mass_timesteps, args.opponent_mass, final) if scaled else None
+    progress = Progress(args.every, mass)
     print(
         f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
         f" push-out weight {args.push_out_weight}, drive weight {args.drive_weight},"
@@ -252,7 +254,8 @@ def main() -> None:
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}, vs {args.opponent}"
     )
-    model.learn(args.timesteps, callback=CallbackList([mass, progress]))
+    callbacks = [progress] if mass is None else [mass, progress]
+    model.learn(args.timesteps, callback=CallbackList(callbacks))
 
 
 if __name__ == "__main__":

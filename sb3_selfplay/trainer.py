@@ -265,8 +265,9 @@ class Member:
             alpha_start=float(hyperparams.get("alpha_start", 1.0)),
             alpha_end=float(hyperparams.get("alpha_end", 0.0)),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
+            # .get: runs made before the key existed have no handicap; it rises over the
+            # curriculum (the callback's default length)
             opponent_mass_start=float(hyperparams.get("opponent_mass_start", 1.0)),
-            opponent_mass_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
             delta=hyperparams["delta"],
             name=self.name,
             pool=list(spec.opponents),
