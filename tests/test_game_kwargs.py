@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from tiny_run import assert_refused_before_run_json
 
 from sb3_selfplay.presets import preset, zoo_config_text
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
@@ -51,9 +52,7 @@ def test_default_game_kwargs_leave_the_paper_reward():
     ],
 )
 def test_bad_game_kwargs_are_refused_before_anything_is_written(tmp_path, game_kwargs, message):
-    with pytest.raises(TrainerError, match=message):
-        SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams={"game_kwargs": game_kwargs})
-    assert not (tmp_path / "run" / "run.json").exists()
+    assert_refused_before_run_json(tmp_path / "run", {"game_kwargs": game_kwargs}, message)
 
 
 def test_run_to_goal_refuses_sumo_weights(tmp_path):

@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-import json
-
 import gymnasium
 import pytest
 from stable_baselines3 import PPO
+from tiny_run import ROLLOUT, TINY, assert_refused_before_run_json, logged
 
 from sb3_selfplay.callbacks import LearningRateDecay, SelfPlayCallback, linear_schedule_value
 from sb3_selfplay.presets import preset
-from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
+from sb3_selfplay.trainer import SelfPlayTrainer
 
-ROLLOUT = 64  # n_envs 2 x n_steps 32
 DECAY = ROLLOUT * 6
-HYPER = dict(
-    n_envs=2,
-    n_steps=32,
-    batch_size=64,
-    n_epochs=1,
-    learning_rate=1e-3,
-    learning_rate_final=1e-4,
-    learning_rate_timesteps=DECAY,
-)
-
-
-def _logged_rates(log) -> list[tuple[int, float]]:
-    rows = [json.loads(line) for line in log.read_text().splitlines()]
-    return [(r["step"], r["train/learning_rate"]) for r in rows if "train/learning_rate" in r]
+HYPER = dict(TINY, learning_rate=1e-3, learning_rate_final=1e-4, learning_rate_timesteps=DECAY)
 
 
 def _expected(step: int) -> float:
@@ -41,12 +26,12 @@ def test_the_rate_decays_once_over_a_resumed_run(tmp_path):
         model = trainer.members[0].model
         # the optimizer runs at the rate of the rollout just trained on
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(_expected(ROLLOUT * 3))
-        first = _logged_rates(run / "logs" / "m0" / "progress.jsonl")
+        first = logged(run, "train/learning_rate")
     with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 8)  # past the decay's end
         model = trainer.members[0].model
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
-    rates = _logged_rates(run / "logs" / "m0" / "progress.jsonl")
+    rates = logged(run, "train/learning_rate")
     assert len(rates) > len(first) >= 2
     # SB3 logs a rollout's row before its update: the rate shown is the previous update's
     for step, rate in rates:  # each update's rate is the whole run's line at its timestep
@@ -63,7 +48,7 @@ def test_the_preset_keeps_a_constant_rate(tmp_path):
     with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=hyper, max_steps=16) as t:
         assert t.members[0].callback.learning_rate is None
         t.learn(ROLLOUT * 2)
-    rates = _logged_rates(tmp_path / "run" / "logs" / "m0" / "progress.jsonl")
+    rates = logged(tmp_path / "run", "train/learning_rate")
     assert rates and all(rate == pytest.approx(1e-3) for _, rate in rates)
 
 
@@ -95,10 +80,7 @@ def test_plain_sb3_learn_calls_decay_once(tmp_path):
     ],
 )
 def test_bad_decay_settings_are_refused_before_anything_is_written(tmp_path, bad, message):
-    run = tmp_path / "run"
-    with pytest.raises(TrainerError, match=message):
-        SelfPlayTrainer("SumoAnts-v0", run, hyperparams=bad)
-    assert not (run / "run.json").exists()
+    assert_refused_before_run_json(tmp_path / "run", bad, message)
 
 
 def test_the_callback_checks_its_arguments():

@@ -8,23 +8,16 @@ import json
 import numpy as np
 import pytest
 from sb3_selfplay.envs import make_game
+from tiny_run import ROLLOUT, TINY, TINY_TRAIN_ARGS, assert_refused_before_run_json, logged
 
 from sb3_selfplay.callbacks import SelfPlayCallback, linear_schedule_value
 from sb3_selfplay.cli import main
 from sb3_selfplay.presets import _zoo_entry, preset
-from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
+from sb3_selfplay.trainer import SelfPlayTrainer
 from sb3_selfplay.view import SelfPlayEnv
 
-ROLLOUT = 64  # n_envs 2 x n_steps 32
 CURRICULUM = ROLLOUT * 3
-HYPER = dict(
-    n_envs=2,
-    n_steps=32,
-    batch_size=64,
-    n_epochs=1,
-    curriculum_timesteps=CURRICULUM,
-    opponent_mass_start=0.25,
-)
+HYPER = dict(TINY, curriculum_timesteps=CURRICULUM, opponent_mass_start=0.25)
 
 
 def _masses(game, seat: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,11 +95,6 @@ def test_the_callback_needs_a_length_for_the_rise_and_adds_nothing_by_default():
     assert callback.handicap is not None and callback.handicap.timesteps == 10
 
 
-def _logged_scales(log) -> list[float]:
-    rows = [json.loads(line) for line in log.read_text().splitlines()]
-    return [r["selfplay/opponent_mass"] for r in rows if "selfplay/opponent_mass" in r]
-
-
 def test_the_scale_rises_to_one_over_the_curriculum_across_a_resume(tmp_path):
     run = tmp_path / "run"
     with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
@@ -118,9 +106,9 @@ def test_the_scale_rises_to_one_over_the_curriculum_across_a_resume(tmp_path):
     with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 4)  # past the curriculum's end
         assert trainer.members[0].venv.get_attr("opponent_mass_scale") == [1.0, 1.0]
-    logged = _logged_scales(run / "logs" / "m0" / "progress.jsonl")
-    assert logged[0] == pytest.approx(0.25) and logged[-1] == 1.0
-    assert logged == sorted(logged)
+    scales = [scale for _, scale in logged(run, "selfplay/opponent_mass")]
+    assert scales[0] == pytest.approx(0.25) and scales[-1] == 1.0
+    assert scales == sorted(scales)
 
 
 @pytest.mark.parametrize(
@@ -136,10 +124,7 @@ def test_the_scale_rises_to_one_over_the_curriculum_across_a_resume(tmp_path):
     ],
 )
 def test_bad_handicaps_are_refused_before_anything_is_written(tmp_path, bad, message):
-    run = tmp_path / "run"
-    with pytest.raises(TrainerError, match=message):
-        SelfPlayTrainer("SumoAnts-v0", run, hyperparams=bad)
-    assert not (run / "run.json").exists()
+    assert_refused_before_run_json(tmp_path / "run", bad, message)
 
 
 def test_the_preset_has_no_handicap_and_the_zoo_entry_writes_one_only_when_set():
@@ -153,12 +138,10 @@ def test_the_preset_has_no_handicap_and_the_zoo_entry_writes_one_only_when_set()
 
 def test_the_cli_flag_sets_the_handicap(tmp_path, capsys):
     run = tmp_path / "run"
-    args = ["train", "SumoAnts-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"]
-    args += ["--batch-size", "32", "--max-steps", "20", "--eval-games", "2", "--no-progress-bar"]
-    args += ["--curriculum-timesteps", "1000"]
+    args = [*TINY_TRAIN_ARGS, "--curriculum-timesteps", "1000"]
     assert main([*args, "--run-dir", str(run), "--opponent-mass-start", "0.4"]) == 0
     assert json.loads((run / "run.json").read_text())["hyperparams"]["opponent_mass_start"] == 0.4
-    assert _logged_scales(run / "logs" / "m0" / "progress.jsonl")[0] == pytest.approx(0.4)
+    assert logged(run, "selfplay/opponent_mass")[0][1] == pytest.approx(0.4)
     bad = tmp_path / "bad"
     assert main([*args, "--run-dir", str(bad), "--opponent-mass-start", "0"]) == 2
     assert not bad.exists()
