@@ -34,6 +34,11 @@ goes linearly from ``s`` to ``f`` over ``--mass-timesteps`` (set at each rollout
 stays at ``f``: does what was learned against a light ant carry over to a heavier one? The
 line then starts with the scale of the moment.
 
+``--randomization-final f`` raises the randomization level linearly from ``--randomization`` to
+``f`` over ``--randomization-timesteps`` (the library's ``RandomizationCurriculum``, as in
+training): does a push learned in the middle of every range survive as the ring's size and the
+starts spread?
+
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
 little above where a motionless ant's torso rests (0.872 m), so the drop at the start pays
@@ -57,7 +62,7 @@ from _probe import EpisodeProgress, preset_ppo
 from sb3_selfplay.envs.bodies import AgentIndex
 from stable_baselines3.common.callbacks import CallbackList
 
-from sb3_selfplay.callbacks import OpponentHandicap
+from sb3_selfplay.callbacks import OpponentHandicap, RandomizationCurriculum
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
@@ -157,11 +162,18 @@ class ProbeTerms(gymnasium.Wrapper):
 
 class Progress(EpisodeProgress):
     """Prints the closest gap, the contacts, the wins and the other ant's lowest torso height,
-    over recent episodes; first the opponent's mass scale of the moment, given a handicap."""
+    over recent episodes; first the opponent's mass scale and the randomization level of the
+    moment, given a handicap or a curriculum."""
 
-    def __init__(self, every: int, handicap: OpponentHandicap | None = None) -> None:
+    def __init__(
+        self,
+        every: int,
+        handicap: OpponentHandicap | None = None,
+        curriculum: RandomizationCurriculum | None = None,
+    ) -> None:
         super().__init__(every)
         self.handicap = handicap
+        self.curriculum = curriculum
 
     def record(self, info: dict) -> tuple[float, bool, bool, float, float]:
         out = info.get("outcome") == "win"
@@ -171,6 +183,7 @@ class Progress(EpisodeProgress):
     def describe(self, recent: list[tuple[float, bool, bool, float, float]]) -> str:
         return (
             f"{'' if self.handicap is None else f'mass x{self.handicap.value:.2f} '}"
+            f"{'' if self.curriculum is None else f'rand {self.curriculum.value:.2f} '}"
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
@@ -213,6 +226,13 @@ def main() -> None:
     parser.add_argument(
         "--randomization", type=float, default=0.0, help="the game's randomization level"
     )
+    parser.add_argument(
+        "--randomization-final",
+        type=float,
+        default=None,
+        help="the level at the end of --randomization-timesteps (a curriculum, as in training)",
+    )
+    parser.add_argument("--randomization-timesteps", type=int, default=3_000_000)
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -244,7 +264,13 @@ def main() -> None:
     # next reset on (SelfPlayEnv.set_opponent_mass_scale, pushed at each rollout's start)
     scaled = (args.opponent_mass, final) != (1.0, 1.0)
     mass = OpponentHandicap(args.mass_timesteps, args.opponent_mass, final) if scaled else None
-    progress = Progress(args.every, mass)
+    level_final = args.randomization_final
+    curriculum = (
+        None
+        if level_final is None
+        else RandomizationCurriculum(args.randomization_timesteps, args.randomization, level_final)
+    )
+    progress = Progress(args.every, mass, curriculum)
     print(
         f"gap weight {args.gap_weight}, topple weight {args.topple_weight},"
         f" push-out weight {args.push_out_weight}, drive weight {args.drive_weight},"
@@ -252,9 +278,11 @@ def main() -> None:
         f" over {args.mass_timesteps},"
         f" seat {args.seat},"
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
-        f" randomization {args.randomization}, vs {args.opponent}"
+        f" randomization {args.randomization}"
+        f"{'' if curriculum is None else f' -> {level_final} over {args.randomization_timesteps}'}"
+        f", vs {args.opponent}"
     )
-    callbacks = [progress] if mass is None else [mass, progress]
+    callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]
     model.learn(args.timesteps, callback=CallbackList(callbacks))
 
 
