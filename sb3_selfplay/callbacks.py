@@ -15,13 +15,14 @@ Callbacks reach the envs only through ``VecEnv.env_method`` (this works through
 from __future__ import annotations
 
 import re
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 from .envs import positive_fraction, unit_interval
+from .sampling import FIXED_OPPONENTS
 from .store import SnapshotStore
 
 __all__ = [
@@ -266,17 +267,33 @@ class OutcomeLogger(BaseCallback):
     the newest version of its member in the store minus its version (0 = playing the newest).
     Totals over the whole run are kept in :attr:`totals` and :attr:`opponents`.
 
+    Episodes against a built-in player (``zero``, ``random``: ``fixed_opponents``, or a view's
+    fixed opponent) are also logged on their own, as ``selfplay/win_rate_vs_<name>`` over the
+    last ``window`` such episodes (a rollout holds only a few): a learning curve against a
+    fixed yardstick at no extra cost, where the overall rates face a rising opponent. The
+    window starts empty in each process (as SB3's ``rollout/ep_rew_mean``).
+
     :param snapshot_dir: store used to know the newest version (optional).
     :param name: policy name in the store.
+    :param window: episodes per built-in opponent its win rate is taken over (>= 1).
     :param verbose: verbosity.
     """
 
     def __init__(
-        self, snapshot_dir: str | None = None, name: str = "main", verbose: int = 0
+        self,
+        snapshot_dir: str | None = None,
+        name: str = "main",
+        window: int = 100,
+        verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
+        if isinstance(window, bool) or int(window) != window or int(window) < 1:
+            raise ValueError(f"window must be an integer >= 1, got {window!r}")
         self.store = SnapshotStore(snapshot_dir) if snapshot_dir else None
         self.name = name
+        #: the last ``window`` outcomes against each built-in opponent met so far
+        self.fixed_outcomes: dict[str, deque[str]] = {}
+        self.window = int(window)
         self._rollout: Counter[str] = Counter()
         self._ages: list[int] = []
         self.totals: Counter[str] = Counter()
@@ -295,6 +312,9 @@ class OutcomeLogger(BaseCallback):
             self.totals[info["outcome"]] += 1
             opponent = str(info.get("opponent", ""))
             self.opponents[opponent] += 1
+            if opponent in FIXED_OPPONENTS:
+                recent = self.fixed_outcomes.setdefault(opponent, deque(maxlen=self.window))
+                recent.append(info["outcome"])
             match = _VERSION_RE.match(opponent)
             if match and self.store is not None:
                 member = match.group(1)
@@ -311,6 +331,9 @@ class OutcomeLogger(BaseCallback):
             self.logger.record("selfplay/episodes", episodes)
             rates = [self._rollout[o] / episodes for o in ("win", "draw", "loss")]
             self.history.append((self.num_timesteps, rates[0], rates[1], rates[2]))
+        for opponent, recent in self.fixed_outcomes.items():
+            wins = sum(outcome == "win" for outcome in recent)
+            self.logger.record(f"selfplay/win_rate_vs_{opponent}", wins / len(recent))
         if self._ages:
             self.logger.record("selfplay/opponent_age_mean", float(np.mean(self._ages)))
             self.logger.record("selfplay/opponent_age_max", int(np.max(self._ages)))

@@ -164,6 +164,36 @@ def test_outcome_logger_counts_finished_episodes(tmp_path):
     assert [h[2] for h in outcomes.history] == [1.0, 1.0]
 
 
+def test_outcome_logger_logs_each_built_in_opponent_over_its_own_window():
+    model = _model()
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    outcomes = OutcomeLogger(window=3)
+    outcomes.init_callback(model)
+    games = [("zero", "win"), ("main/v1", "loss"), ("zero", "loss"), ("random", "draw")]
+    games += [("zero", "win"), ("zero", "win"), ("main/v2", "loss")]
+    for opponent, outcome in games:
+        outcomes.locals = {"infos": [{"opponent": opponent, "outcome": outcome}], "dones": [True]}
+        outcomes.on_step()
+    outcomes.on_rollout_end()
+    logged = model.logger.name_to_value
+    # the last 3 games against zero: loss, win, win; snapshots have no key of their own
+    assert logged["selfplay/win_rate_vs_zero"] == pytest.approx(2 / 3)
+    assert logged["selfplay/win_rate_vs_random"] == 0.0
+    assert not any("main" in key for key in logged)
+    # the overall rate counts every game of the rollout
+    assert logged["selfplay/win_rate"] == pytest.approx(3 / 7)
+    with pytest.raises(ValueError, match="window must be an integer >= 1"):
+        OutcomeLogger(window=0)
+
+
+def test_a_run_against_zero_logs_its_win_rate_against_zero():
+    rows = _learn(_model(opponent="zero"), OutcomeLogger(), rollouts=2)
+    key = "selfplay/win_rate_vs_zero"
+    logged = [row[key] for row in rows if key in row]
+    assert len(logged) == 2 and logged == [0.0, 0.0]  # 8-step games: time-limit draws
+    assert not any("selfplay/win_rate_vs_random" in row for row in rows)
+
+
 def test_selfplay_callback_points_envs_at_the_store_and_logs_ages(tmp_path):
     model = _model(delta=0.0)
     selfplay = SelfPlayCallback(str(tmp_path), anneal_timesteps=64)
