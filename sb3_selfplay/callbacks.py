@@ -287,7 +287,7 @@ class OutcomeLogger(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if isinstance(window, bool) or int(window) != window or int(window) < 1:
+        if isinstance(window, bool) or not isinstance(window, int | np.integer) or window < 1:
             raise ValueError(f"window must be an integer >= 1, got {window!r}")
         self.store = SnapshotStore(snapshot_dir) if snapshot_dir else None
         self.name = name

@@ -182,8 +182,9 @@ def test_outcome_logger_logs_each_built_in_opponent_over_its_own_window():
     assert not any("main" in key for key in logged)
     # the overall rate counts every game of the rollout
     assert logged["selfplay/win_rate"] == pytest.approx(3 / 7)
-    with pytest.raises(ValueError, match="window must be an integer >= 1"):
-        OutcomeLogger(window=0)
+    for bad in (0, 2.5, "3", True):
+        with pytest.raises(ValueError, match="window must be an integer >= 1"):
+            OutcomeLogger(window=bad)
 
 
 def test_a_run_against_zero_logs_its_win_rate_against_zero():
