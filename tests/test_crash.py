@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from tiny_run import logged
 
 from sb3_selfplay.callbacks import linear_schedule_value
 from sb3_selfplay.sampling import OpponentSampler
@@ -145,11 +146,7 @@ def test_sigkill_then_resume_finishes_the_run(tmp_path):
     assert state["num_timesteps"] >= TIMESTEPS
     assert "final snapshot of m0" in done.stdout
     # alpha followed the schedule of the whole run, across every restart
-    rows = [
-        json.loads(line)
-        for line in (run / "logs" / "m0" / "progress.jsonl").read_text().splitlines()
-    ]
-    alphas = [(r["step"], r["selfplay/alpha"]) for r in rows if "selfplay/alpha" in r]
+    alphas = logged(run, "selfplay/alpha")
     assert alphas and alphas[-1][0] >= TIMESTEPS
     for step, alpha in alphas:
         assert alpha == pytest.approx(

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
+from tiny_run import TINY
 
 from sb3_selfplay.opponents import FrozenPolicy, RandomOpponent, ZeroOpponent
 from sb3_selfplay.presets import preset, zoo_config_text
@@ -20,7 +21,6 @@ from sb3_selfplay.view import SelfPlayEnv
 
 OBS_SPACE = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
 ACT_SPACE = spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
-TINY = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
 
 
 def _store(root: Path, versions: int = 3) -> SnapshotStore:

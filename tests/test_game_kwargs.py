@@ -5,12 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from tiny_run import assert_refused_before_run_json
+from tiny_run import TINY, assert_refused_before_run_json
 
 from sb3_selfplay.presets import preset, zoo_config_text
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
-
-TINY = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
 
 
 def _games(trainer):

@@ -11,6 +11,7 @@ import gymnasium
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
+from tiny_run import TINY, logged
 
 import sb3_selfplay  # noqa: F401  (registers the ids)
 from sb3_selfplay.callbacks import ExplorationAnnealing, linear_schedule_value
@@ -18,7 +19,6 @@ from sb3_selfplay.presets import preset
 from sb3_selfplay.store import SnapshotStore, load_snapshot
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError, member_specs
 
-TINY = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
 _VERSION = re.compile(r"^(.+)/v(\d{8})$")
 
 
@@ -165,11 +165,6 @@ def test_asymmetric_roles_train_together_against_each_other(tmp_path):
 
 
 # ---------------------------------------------------------------------------- resume
-def _alphas(log: Path) -> list[tuple[int, float]]:
-    rows = [json.loads(line) for line in log.read_text().splitlines()]
-    return [(r["step"], r["selfplay/alpha"]) for r in rows if "selfplay/alpha" in r]
-
-
 def test_resume_continues_versions_alpha_and_logs(tmp_path):
     run = tmp_path / "run"
     anneal = 64 * 8
@@ -177,7 +172,7 @@ def test_resume_continues_versions_alpha_and_logs(tmp_path):
     with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=hyper, max_steps=16) as trainer:
         trainer.learn(64 * 3)
         versions = trainer.store.versions("m0")
-        first_log = _alphas(run / "logs" / "m0" / "progress.jsonl")
+        first_log = logged(run, "selfplay/alpha")
     with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
         member = trainer.members[0]
         assert member.num_timesteps == 64 * 3
@@ -185,7 +180,7 @@ def test_resume_continues_versions_alpha_and_logs(tmp_path):
         trainer.learn(64 * 6)
         after = trainer.store.versions("m0")
     assert after[: len(versions)] == versions and after == list(range(1, len(after) + 1))
-    log = _alphas(run / "logs" / "m0" / "progress.jsonl")
+    log = logged(run, "selfplay/alpha")
     assert log[: len(first_log)] == first_log  # appended, not rewritten
     resumed = log[len(first_log) :]
     assert resumed, "the resumed run logged nothing"
