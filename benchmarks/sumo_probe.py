@@ -37,7 +37,8 @@ line then starts with the scale of the moment.
 ``--randomization-final f`` raises the randomization level linearly from ``--randomization`` to
 ``f`` over ``--randomization-timesteps`` (the library's ``RandomizationCurriculum``, as in
 training): does a push learned in the middle of every range survive as the ring's size and the
-starts spread?
+starts spread? ``--randomization-delay d`` holds the level at ``--randomization`` for the first
+``d`` timesteps before it rises (the curriculum's ``delay_timesteps``).
 
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
@@ -233,6 +234,9 @@ def main() -> None:
         help="the level at the end of --randomization-timesteps (a curriculum, as in training)",
     )
     parser.add_argument("--randomization-timesteps", type=int, default=3_000_000)
+    parser.add_argument(
+        "--randomization-delay", type=int, default=0, help="timesteps before the level rises"
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -268,7 +272,12 @@ def main() -> None:
     curriculum = (
         None
         if level_final is None
-        else RandomizationCurriculum(args.randomization_timesteps, args.randomization, level_final)
+        else RandomizationCurriculum(
+            args.randomization_timesteps,
+            args.randomization,
+            level_final,
+            delay_timesteps=args.randomization_delay,
+        )
     )
     progress = Progress(args.every, mass, curriculum)
     print(
@@ -280,6 +289,7 @@ def main() -> None:
         f" game kwargs {game_kwargs}, alpha {args.alpha},"
         f" randomization {args.randomization}"
         f"{'' if curriculum is None else f' -> {level_final} over {args.randomization_timesteps}'}"
+        f"{'' if curriculum is None else f' after {args.randomization_delay}'}"
         f", vs {args.opponent}"
     )
     callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]

@@ -14,6 +14,7 @@ Callbacks reach the envs only through ``VecEnv.env_method`` (this works through
 
 from __future__ import annotations
 
+import numbers
 import re
 from collections import Counter, deque
 from pathlib import Path
@@ -80,6 +81,13 @@ def _constant_schedule(value: float):
     return ConstantSchedule(value)
 
 
+def _non_negative_int(value: int, what: str) -> int:
+    number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not number or not float(value).is_integer() or value < 0:
+        raise ValueError(f"{what} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
 def _positive_int(value: int, what: str) -> int:
     if isinstance(value, bool) or int(value) != value or int(value) < 1:
         raise ValueError(f"{what} must be an integer >= 1, got {value!r}")
@@ -144,23 +152,27 @@ class SnapshotCallback(BaseCallback):
 
 
 class _EnvSchedule(BaseCallback):
-    """Push a linearly scheduled value to every sub-env at each rollout start."""
+    """Push a linearly scheduled value to every sub-env at each rollout start: ``start`` for
+    the first ``delay`` timesteps, then a line to ``end`` over ``timesteps``."""
 
     method = ""
     log_key = ""
 
-    def __init__(self, timesteps: int, start: float, end: float, verbose: int = 0) -> None:
+    def __init__(
+        self, timesteps: int, start: float, end: float, verbose: int = 0, delay: int = 0
+    ) -> None:
         super().__init__(verbose)
-        if isinstance(timesteps, bool) or int(timesteps) != timesteps or int(timesteps) < 0:
-            raise ValueError(f"timesteps must be an integer >= 0, got {timesteps!r}")
-        self.timesteps = int(timesteps)
+        self.timesteps = _non_negative_int(timesteps, "timesteps")
+        self.delay = _non_negative_int(delay, "delay_timesteps")
         self.start = unit_interval(start, "start")
         self.end = unit_interval(end, "end")
         self.value = self.start
         self.offset = 0
 
     def value_at(self, timestep: int) -> float:
-        return linear_schedule_value(self.start, self.end, self.timesteps, timestep)
+        if timestep < self.delay:
+            return self.start
+        return linear_schedule_value(self.start, self.end, self.timesteps, timestep - self.delay)
 
     def _push(self) -> None:
         self.value = self.value_at(self.num_timesteps + self.offset)
@@ -199,11 +211,17 @@ class ExplorationAnnealing(_EnvSchedule):
 
 class RandomizationCurriculum(_EnvSchedule):
     """Raise the world randomization level linearly from ``start`` to ``end`` over
-    ``curriculum_timesteps`` (paper 5.4.1).
+    ``curriculum_timesteps`` (paper 5.4.1), after holding it at ``start`` for
+    ``delay_timesteps``.
+
+    The delay is not the paper's. Measured (docs/benchmarks.md, thirteenth round): Sumo Ants
+    learned to push a motionless ant out in the world without randomization, and did not while
+    the level rose from the start; a delay lets a skill form in the fixed world first.
 
     :param curriculum_timesteps: timesteps over which the level goes from ``start`` to ``end``.
     :param start: level at the start of training.
-    :param end: level after ``curriculum_timesteps``.
+    :param end: level after ``delay_timesteps + curriculum_timesteps``.
+    :param delay_timesteps: timesteps at ``start`` before the rise begins (default 0).
     :param verbose: verbosity.
     """
 
@@ -211,9 +229,14 @@ class RandomizationCurriculum(_EnvSchedule):
     log_key = "selfplay/randomization"
 
     def __init__(
-        self, curriculum_timesteps: int, start: float = 0.0, end: float = 1.0, verbose: int = 0
+        self,
+        curriculum_timesteps: int,
+        start: float = 0.0,
+        end: float = 1.0,
+        verbose: int = 0,
+        delay_timesteps: int = 0,
     ) -> None:
-        super().__init__(curriculum_timesteps, start, end, verbose)
+        super().__init__(curriculum_timesteps, start, end, verbose, delay=delay_timesteps)
 
 
 class LearningRateDecay(BaseCallback):
@@ -394,6 +417,9 @@ class SelfPlayCallback(CallbackList):
     :param curriculum_timesteps: raise randomization from ``randomization_start`` to 1 over this
         many timesteps; ``None`` leaves the envs' level alone.
     :param randomization_start: randomization level at the start of the curriculum.
+    :param curriculum_delay_timesteps: hold the randomization at ``randomization_start`` this
+        many timesteps before it rises (:class:`RandomizationCurriculum`'s ``delay_timesteps``;
+        not the paper's). Default 0: it rises from the start.
     :param opponent_mass_start: the opponent's mass scale at the start of training, in (0, 1]
         (:class:`OpponentHandicap`; not the paper's); it rises linearly to 1 over
         ``opponent_mass_timesteps``. Default 1: the game as is, and the envs' scale is left
@@ -428,6 +454,7 @@ class SelfPlayCallback(CallbackList):
         alpha_end: float = 0.0,
         curriculum_timesteps: int | None = None,
         randomization_start: float = 0.0,
+        curriculum_delay_timesteps: int = 0,
         opponent_mass_start: float = 1.0,
         opponent_mass_timesteps: int | None = None,
         delta: float | None = None,
@@ -456,11 +483,14 @@ class SelfPlayCallback(CallbackList):
         self.trial_params: dict = {}  # self-play settings taken from an rl-zoo3 -optimize trial
         callbacks: list[BaseCallback] = [self.snapshots, self.annealing, self.outcomes]
         self.curriculum: RandomizationCurriculum | None = None
+        delay = _non_negative_int(curriculum_delay_timesteps, "curriculum_delay_timesteps")
         if curriculum_timesteps is not None:
             self.curriculum = RandomizationCurriculum(
-                curriculum_timesteps, start=randomization_start
+                curriculum_timesteps, start=randomization_start, delay_timesteps=delay
             )
             callbacks.append(self.curriculum)
+        elif delay:
+            raise ValueError("curriculum_delay_timesteps needs curriculum_timesteps")
         self.handicap: OpponentHandicap | None = None
         if positive_fraction(opponent_mass_start, "opponent_mass_start") < 1.0:
             timesteps = opponent_mass_timesteps or curriculum_timesteps

@@ -363,6 +363,7 @@ _PRESET_FLAGS = {
     "alpha_start": "alpha_start",
     "alpha_end": "alpha_end",
     "curriculum_timesteps": "curriculum_timesteps",
+    "curriculum_delay_timesteps": "curriculum_delay_timesteps",
     "opponent_mass_start": "opponent_mass_start",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
@@ -822,6 +823,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="raise world randomization from 0 to 1 over this many "
         "timesteps (0: full randomization throughout)",
+    )
+    preset_group.add_argument(
+        "--curriculum-delay-timesteps",
+        type=_non_negative_int,
+        default=None,
+        help="hold world randomization at 0 this many timesteps before it rises over "
+        "--curriculum-timesteps (default 0: it rises from the start)",
     )
     preset_group.add_argument(
         "--opponent-mass-start",

@@ -66,6 +66,9 @@ _COMMON: dict[str, Any] = {
     # the opponent's mass scale at the start (a handicap, callbacks.OpponentHandicap; not the
     # paper's): it rises linearly to 1 over curriculum_timesteps. 1: the game as is
     "opponent_mass_start": 1.0,
+    # timesteps the randomization stays at 0 before it rises over curriculum_timesteps (not the
+    # paper's: RandomizationCurriculum's delay_timesteps). 0: it rises from the start
+    "curriculum_delay_timesteps": 0,
     # keyword arguments of the game (reward weights...), passed to every env of the run
     "game_kwargs": {},
     # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
@@ -267,6 +270,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         f"        curriculum_timesteps: {values['curriculum_timesteps']}",
         f"        snapshot_every: {values['snapshot_every']}",
     ]
+    if int(values["curriculum_delay_timesteps"]):
+        lines.append(f"        curriculum_delay_timesteps: {values['curriculum_delay_timesteps']}")
     # written only where not the paper's (alpha 1 -> 0, no handicap)
     for key in ("alpha_start", "alpha_end", "opponent_mass_start"):
         if float(values[key]) != _COMMON[key]:

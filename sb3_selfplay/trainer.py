@@ -265,6 +265,8 @@ class Member:
             alpha_start=float(hyperparams.get("alpha_start", 1.0)),
             alpha_end=float(hyperparams.get("alpha_end", 0.0)),
             curriculum_timesteps=int(hyperparams["curriculum_timesteps"]) or None,
+            # .get: runs made before the key existed raise the randomization from the start
+            curriculum_delay_timesteps=int(hyperparams.get("curriculum_delay_timesteps", 0)),
             # .get: runs made before the key existed have no handicap; it rises over the
             # curriculum (the callback's default length)
             opponent_mass_start=float(hyperparams.get("opponent_mass_start", 1.0)),
@@ -475,6 +477,13 @@ def _resolve_hyperparams(
     if mass < 1 and not int(values["curriculum_timesteps"]):
         raise TrainerError(
             "opponent_mass_start below 1 rises to 1 over curriculum_timesteps, which is 0"
+        )
+    delay = values["curriculum_delay_timesteps"]
+    if not _is_number(delay) or not float(delay).is_integer() or delay < 0:
+        raise TrainerError(f"curriculum_delay_timesteps must be an integer >= 0, got {delay!r}")
+    if delay and not int(values["curriculum_timesteps"]):
+        raise TrainerError(
+            "curriculum_delay_timesteps delays the rise over curriculum_timesteps, which is 0"
         )
     final, decay = values["learning_rate_final"], values["learning_rate_timesteps"]
     if (final is None) != (decay is None):
