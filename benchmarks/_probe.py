@@ -11,13 +11,17 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 
-def preset_ppo(make_env: Callable[[], Any], values: dict[str, Any], seed: int = 0) -> Any:
+def preset_ppo(
+    make_env: Callable[[], Any], values: dict[str, Any], seed: int = 0, epsilon: float = 1e-8
+) -> Any:
     """PPO with a preset's settings on ``values["n_envs"]`` envs in one process, normalized
     as the trainer does (the probes' learner).
 
     :param make_env: builds one env
     :param values: a preset (``sb3_selfplay.presets.preset``), possibly with overrides
     :param seed: the model's seed
+    :param epsilon: ``VecNormalize``'s epsilon, added to every feature's variance (SB3's
+        default 1e-8)
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -30,6 +34,7 @@ def preset_ppo(make_env: Callable[[], Any], values: dict[str, Any], seed: int = 
         norm_reward=True,
         clip_obs=10.0,
         gamma=values["gamma"],
+        epsilon=epsilon,
     )
     return PPO("MlpPolicy", venv, seed=seed, **algo_kwargs(values, "ppo"))
 

@@ -237,6 +237,12 @@ def main() -> None:
     parser.add_argument(
         "--randomization-delay", type=int, default=0, help="timesteps before the level rises"
     )
+    parser.add_argument(
+        "--norm-epsilon",
+        type=float,
+        default=1e-8,
+        help="VecNormalize's epsilon: a floor under every feature's variance",
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -263,7 +269,7 @@ def main() -> None:
         )
 
     final = args.opponent_mass if args.opponent_mass_final is None else args.opponent_mass_final
-    model = preset_ppo(make, values, seed=args.seed)
+    model = preset_ppo(make, values, seed=args.seed, epsilon=args.norm_epsilon)
     # the library's handicap: each view lightens whichever seat its opponent takes, from the
     # next reset on (SelfPlayEnv.set_opponent_mass_scale, pushed at each rollout's start)
     scaled = (args.opponent_mass, final) != (1.0, 1.0)
@@ -290,7 +296,7 @@ def main() -> None:
         f" randomization {args.randomization}"
         f"{'' if curriculum is None else f' -> {level_final} over {args.randomization_timesteps}'}"
         f"{'' if curriculum is None else f' after {args.randomization_delay}'}"
-        f", vs {args.opponent}"
+        f", vs {args.opponent}, normalization epsilon {args.norm_epsilon:g}"
     )
     callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]
     model.learn(args.timesteps, callback=CallbackList(callbacks))

@@ -519,6 +519,21 @@ class SelfPlayCallback(CallbackList):
         super().__init__(callbacks)
         self.verbose = verbose
 
+    def prime(self, env, timesteps: int = 0) -> None:
+        """Give ``env``'s sub-envs the randomization level and opponent mass of ``timesteps``.
+
+        SB3's ``learn`` resets the envs before any callback runs, and these two take effect
+        at a reset, so without this the first episode of each env plays the level and mass
+        the env was built with (by default the full game). Call it before the first ``learn``
+        (the trainer does, for a new run and a resumed one).
+
+        :param env: the model's (vectorized) env
+        :param timesteps: the model's timesteps so far
+        """
+        for schedule in (self.curriculum, self.handicap):
+            if schedule is not None:
+                env.env_method(schedule.method, schedule.value_at(timesteps))
+
     def _bind_store(self) -> None:
         """Find the run's folder (rl-zoo3 experiment or trial, or the SB3 logger's folder)."""
         from .zoo import apply_trial_params, run_folder

@@ -364,6 +364,7 @@ _PRESET_FLAGS = {
     "alpha_end": "alpha_end",
     "curriculum_timesteps": "curriculum_timesteps",
     "curriculum_delay_timesteps": "curriculum_delay_timesteps",
+    "norm_epsilon": "norm_epsilon",
     "opponent_mass_start": "opponent_mass_start",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
@@ -785,6 +786,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="stop an update's epochs once the KL to the rollout's policy passes 1.5 x this "
         "(SB3's target_kl; default: the preset's)",
+    )
+    preset_group.add_argument(
+        "--norm-epsilon",
+        type=_positive_float,
+        default=None,
+        help="VecNormalize's epsilon, a floor under each feature's variance (default 1e-8, SB3's)",
     )
     preset_group.add_argument(
         "--gamma", type=_discount, default=None, help="discount in (0, 1] (paper: 0.995)"

@@ -69,6 +69,11 @@ _COMMON: dict[str, Any] = {
     # timesteps the randomization stays at 0 before it rises over curriculum_timesteps (not the
     # paper's: RandomizationCurriculum's delay_timesteps). 0: it rises from the start
     "curriculum_delay_timesteps": 0,
+    # VecNormalize's epsilon, added to every feature's variance before the square root (SB3's
+    # default). A larger value is a floor: a feature constant so far (the ring's radius, a
+    # motionless opponent's place, in a world without randomization) then moves its input by
+    # change / sqrt(epsilon) when the curriculum starts, instead of to the clip
+    "norm_epsilon": 1e-8,
     # keyword arguments of the game (reward weights...), passed to every env of the run
     "game_kwargs": {},
     # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
@@ -246,12 +251,15 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
     if values["fixed_opponents"]:
         env_kwargs.append(f"    fixed_opponents: {json.dumps(values['fixed_opponents'])}")
+    # written only where not SB3's default
+    norm_epsilon = float(values["norm_epsilon"])
+    epsilon = "" if norm_epsilon == 1e-8 else f", epsilon={norm_epsilon!r}"
     lines = [
         f"sb3_selfplay/{env_id}:",
         f"  n_envs: {values['n_envs']}",
         "  n_timesteps: !!float 2e7",
         f"  policy: '{policy}'",
-        '  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"',
+        f'  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0{epsilon})"',
         "  env_kwargs:",
         *env_kwargs,
     ]

@@ -245,7 +245,13 @@ class Member:
             wrapper_kwargs={"directory": self.failure_dir},
         )
         self.venv = VecNormalize(
-            venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=hyperparams["gamma"]
+            venv,
+            norm_obs=True,
+            norm_reward=True,
+            clip_obs=10.0,
+            gamma=hyperparams["gamma"],
+            # .get: runs made before the key existed used SB3's default
+            epsilon=float(hyperparams.get("norm_epsilon", 1e-8)),
         )
         cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
         self.model = cls(
@@ -281,6 +287,7 @@ class Member:
         )
         self.store = SnapshotStore(run_dir / STORE)
         self.rollouts_since_checkpoint = 0
+        self._primed = False
 
     # ---- state
     @property
@@ -311,6 +318,9 @@ class Member:
     # ---- training
     def train_rollouts(self, rollouts: int = 1) -> None:
         """Collect and learn from ``rollouts`` more rollouts."""
+        if not self._primed:  # the first learn() resets the envs before any callback runs
+            self.callback.prime(self.venv, self.num_timesteps)
+            self._primed = True
         try:
             self.model.learn(
                 rollouts * self.rollout_size,
@@ -463,6 +473,9 @@ def _resolve_hyperparams(
             f"batch_size {values['batch_size']} exceeds the rollout size "
             f"(n_steps {values['n_steps']} x n_envs {values['n_envs']} = {rollout})"
         )
+    epsilon = values["norm_epsilon"]
+    if not (_is_number(epsilon) and 0 < epsilon < float("inf")):
+        raise TrainerError(f"norm_epsilon must be a finite number > 0, got {epsilon!r}")
     for key in ("target_kl", "learning_rate_final"):
         value = values[key]
         if value is not None and not (_is_number(value) and value > 0):

@@ -99,3 +99,15 @@ def test_the_cli_flag_sets_the_delay(tmp_path, capsys):
     assert main([*args, "--run-dir", str(bad), "--curriculum-delay-timesteps", "-1"]) == 2
     assert not bad.exists()
     assert "--curriculum-delay-timesteps" in capsys.readouterr().err
+
+
+def test_the_first_episodes_already_play_the_curriculum_level(tmp_path):
+    """SB3 resets the envs before any callback runs; the trainer primes them first, so no
+    episode of a run whose curriculum starts at 0 is played at the envs' default level 1."""
+    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=HYPER) as trainer:
+        trainer.learn(ROLLOUT)  # inside the delay: every episode at level 0
+        venv = trainer.members[0].venv
+        radius = venv.observation_space.shape[0] - 4  # Sumo's ring radius
+        # the running variance starts at 1 with a weight of 1e-4 samples: what is left of it
+        assert venv.obs_rms.var[radius] < 1e-4
+        assert venv.obs_rms.mean[radius] == pytest.approx(3.5, abs=1e-3)  # the middle ring
