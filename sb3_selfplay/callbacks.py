@@ -214,9 +214,10 @@ class RandomizationCurriculum(_EnvSchedule):
     ``curriculum_timesteps`` (paper 5.4.1), after holding it at ``start`` for
     ``delay_timesteps``.
 
-    The delay is not the paper's. Measured (docs/benchmarks.md, thirteenth round): Sumo Ants
-    learned to push a motionless ant out in the world without randomization, and did not while
-    the level rose from the start; a delay lets a skill form in the fixed world first.
+    The delay is not the paper's: it lets a skill form in the fixed world first. Measured
+    (docs/benchmarks.md, fourteenth round): a Sumo Ants push learned at level 0 was mostly lost
+    once the level rose, partly because features that never moved in the fixed world are
+    normalized by a variance near 0 (see the preset's ``norm_epsilon``).
 
     :param curriculum_timesteps: timesteps over which the level goes from ``start`` to ``end``.
     :param start: level at the start of training.

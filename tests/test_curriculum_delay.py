@@ -111,3 +111,19 @@ def test_the_first_episodes_already_play_the_curriculum_level(tmp_path):
         # the running variance starts at 1 with a weight of 1e-4 samples: what is left of it
         assert venv.obs_rms.var[radius] < 1e-4
         assert venv.obs_rms.mean[radius] == pytest.approx(3.5, abs=1e-3)  # the middle ring
+
+
+def test_prime_gives_plain_sb3_envs_the_schedules_values_before_the_first_reset():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_selfplay.view import SelfPlayEnv
+
+    venv = DummyVecEnv([lambda: SelfPlayEnv("sumo-ants", opponent="zero")] * 2)
+    callback = SelfPlayCallback(
+        "store", curriculum_timesteps=1000, curriculum_delay_timesteps=200, opponent_mass_start=0.2
+    )
+    callback.prime(venv, 600)
+    assert [env.game.randomization for env in venv.envs] == [pytest.approx(0.4)] * 2
+    assert venv.get_attr("opponent_mass_scale") == [pytest.approx(0.2 + 0.8 * 600 / 1000)] * 2
+    SelfPlayCallback("store").prime(venv, 600)  # no curriculum, no handicap: nothing changes
+    assert [env.game.randomization for env in venv.envs] == [pytest.approx(0.4)] * 2
