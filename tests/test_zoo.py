@@ -342,3 +342,32 @@ def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
     assert alphas, out[-3000:]
     assert alphas[0] == pytest.approx(0.5)  # not 1: the schedule went on from step 128
     assert (trained / "logs" / "ppo" / f"{FOLDER}_2" / "snapshots").is_dir()
+
+
+def test_a_zoo_entry_with_a_delay_and_a_floor_trains_with_both(tmp_path: Path) -> None:
+    """The generated entry's ``epsilon`` reaches rl-zoo3's VecNormalize (and so the snapshots)
+    and its ``curriculum_delay_timesteps`` the callback: the randomization stays at 0."""
+    from sb3_selfplay.presets import _zoo_entry, preset
+    from sb3_selfplay.store import SnapshotStore
+
+    values = {**preset(ENV), "norm_epsilon": 0.01, "curriculum_delay_timesteps": 1000}
+    conf = tmp_path / "floor.yml"
+    conf.write_text("\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)) + "\n")
+    out = _run(
+        [
+            *_zoo_train(conf),
+            *("-n", "128", "--seed", "0", "--verbose", "1"),
+            *("--hyperparams", "n_envs:1", "n_steps:64", "batch_size:64"),
+            *TINY_ENV,
+        ],
+        tmp_path,
+    )
+    levels = [
+        float(line.split("|")[2])
+        for line in out.splitlines()
+        if line.strip().startswith("|") and line.split("|")[1].strip() == "randomization"
+    ]
+    assert levels and set(levels) == {0.0}, out[-3000:]
+    store = SnapshotStore(tmp_path / "logs" / "ppo" / f"{FOLDER}_1" / "snapshots")
+    latest = store.load(("main", store.latest_version("main")))
+    assert latest.obs_stats is not None and latest.obs_stats.epsilon == 0.01
