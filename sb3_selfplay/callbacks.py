@@ -81,17 +81,21 @@ def _constant_schedule(value: float):
     return ConstantSchedule(value)
 
 
-def _non_negative_int(value: int, what: str) -> int:
+def _int_at_least(value: int, what: str, minimum: int) -> int:
+    """``value`` as an int, or a ValueError naming ``what`` (a bool, a string, a fraction, an
+    infinity or a number below ``minimum`` is refused)."""
     number = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if not number or not float(value).is_integer() or value < 0:
-        raise ValueError(f"{what} must be an integer >= 0, got {value!r}")
+    if not number or not float(value).is_integer() or value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
 def _positive_int(value: int, what: str) -> int:
-    if isinstance(value, bool) or int(value) != value or int(value) < 1:
-        raise ValueError(f"{what} must be an integer >= 1, got {value!r}")
-    return int(value)
+    return _int_at_least(value, what, 1)
+
+
+def _non_negative_int(value: int, what: str) -> int:
+    return _int_at_least(value, what, 0)
 
 
 class SnapshotCallback(BaseCallback):

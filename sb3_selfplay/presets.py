@@ -251,9 +251,9 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
     if values["fixed_opponents"]:
         env_kwargs.append(f"    fixed_opponents: {json.dumps(values['fixed_opponents'])}")
-    # written only where not SB3's default
+    # written only where not the preset's (SB3's default)
     norm_epsilon = float(values["norm_epsilon"])
-    epsilon = "" if norm_epsilon == 1e-8 else f", epsilon={norm_epsilon!r}"
+    epsilon = "" if norm_epsilon == _COMMON["norm_epsilon"] else f", epsilon={norm_epsilon!r}"
     lines = [
         f"sb3_selfplay/{env_id}:",
         f"  n_envs: {values['n_envs']}",
