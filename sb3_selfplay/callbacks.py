@@ -23,11 +23,12 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 from .envs import positive_fraction, unit_interval
-from .sampling import FIXED_OPPONENTS
+from .sampling import FIXED_OPPONENTS, validate_fixed_opponents
 from .store import SnapshotStore
 
 __all__ = [
     "ExplorationAnnealing",
+    "FixedOpponentSchedule",
     "LearningRateDecay",
     "OpponentHandicap",
     "OutcomeLogger",
@@ -244,6 +245,74 @@ class RandomizationCurriculum(_EnvSchedule):
         super().__init__(curriculum_timesteps, start, end, verbose, delay=delay_timesteps)
 
 
+def _mix(shares: dict[str, float] | None, what: str) -> dict[str, float]:
+    """:func:`validate_fixed_opponents` with ``what`` named in its errors."""
+    try:
+        return validate_fixed_opponents(shares)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"{what}: {exc}") from None
+
+
+class FixedOpponentSchedule(_EnvSchedule):
+    """Move the mix of built-in opponents (``fixed_opponents``: name -> share of episodes)
+    linearly from ``start`` to ``end`` over ``timesteps``, after holding ``start`` for
+    ``delay_timesteps`` (an opponent curriculum; not the paper's).
+
+    With ``start={"zero": 1.0}`` the learner first meets only a motionless body, as the Sumo
+    probes that learned to push one out (docs/benchmarks.md), and the past snapshots take over
+    the draw as the share falls; ``end={}`` ends at the paper's sampling. Each share moves on
+    its own line, so the mix stays a valid one (its sum never passes 1). The views take the mix
+    at each rollout start (``set_fixed_opponents``) and draw with it from their next reset.
+
+    :param start: the mix at the start of training (see
+        :func:`~sb3_selfplay.sampling.validate_fixed_opponents`).
+    :param end: the mix after ``delay_timesteps + timesteps`` (default none: the paper's
+        sampling).
+    :param timesteps: timesteps over which the mix goes from ``start`` to ``end``.
+    :param delay_timesteps: timesteps at ``start`` before it moves (default 0).
+    :param verbose: verbosity.
+    """
+
+    method = "set_fixed_opponents"
+    log_key = "selfplay/fixed_share"
+
+    def __init__(
+        self,
+        start: dict[str, float],
+        end: dict[str, float] | None = None,
+        timesteps: int = 0,
+        delay_timesteps: int = 0,
+        verbose: int = 0,
+    ) -> None:
+        # the base class schedules the fraction of the way from start to end
+        super().__init__(timesteps, 0.0, 1.0, verbose, delay=delay_timesteps)
+        self.start_mix = _mix(start, "start")
+        self.end_mix = _mix(end, "end")
+        #: the players of either mix, the ones logged (``selfplay/fixed_share_<name>``)
+        self.names = [n for n in FIXED_OPPONENTS if n in self.start_mix or n in self.end_mix]
+        self.value = dict(self.start_mix)
+
+    def value_at(self, timestep: int) -> dict[str, float]:  # type: ignore[override]
+        """The mix at ``timestep``: each share on its line from ``start`` to ``end``."""
+        fraction = super().value_at(timestep)
+        mix = {}
+        for name in self.names:
+            share = (1 - fraction) * self.start_mix.get(name, 0.0)
+            share += fraction * self.end_mix.get(name, 0.0)
+            if share > 0:
+                mix[name] = share
+        total = sum(mix.values())
+        if total > 1:  # a convex mix of two valid mixes; only rounding can pass 1
+            mix = {name: share / total for name, share in mix.items()}
+        return mix
+
+    def _push(self) -> None:
+        self.value = self.value_at(self.num_timesteps + self.offset)
+        self.training_env.env_method(self.method, self.value)
+        for name in self.names:
+            self.logger.record(f"{self.log_key}_{name}", self.value.get(name, 0.0))
+
+
 class LearningRateDecay(BaseCallback):
     """Lower the learning rate linearly from the model's own to ``final`` over ``timesteps``.
 
@@ -431,6 +500,17 @@ class SelfPlayCallback(CallbackList):
         alone.
     :param opponent_mass_timesteps: timesteps of that rise; default the curriculum's
         (``curriculum_timesteps``).
+    :param fixed_opponents_start: an opponent curriculum (:class:`FixedOpponentSchedule`; not
+        the paper's): the envs' mix of built-in opponents starts at this one (e.g.
+        ``{"zero": 1.0}``) and moves to ``fixed_opponents_end`` over
+        ``fixed_opponents_timesteps``. ``None`` (default): the envs keep their own mix.
+    :param fixed_opponents_end: the mix once the schedule is over (default none: the paper's
+        sampling). Give the envs' own ``fixed_opponents`` to end where a run without the
+        schedule stays.
+    :param fixed_opponents_timesteps: timesteps of that move (required with
+        ``fixed_opponents_start``).
+    :param fixed_opponents_delay_timesteps: timesteps the mix holds at its start before it moves
+        (default 0).
     :param delta: opponent sampling threshold pushed to the envs (``None``: keep theirs).
     :param name: policy name in the store.
     :param pool: the store members the envs draw opponents from (``None``: every member; an
@@ -462,6 +542,10 @@ class SelfPlayCallback(CallbackList):
         curriculum_delay_timesteps: int = 0,
         opponent_mass_start: float = 1.0,
         opponent_mass_timesteps: int | None = None,
+        fixed_opponents_start: dict[str, float] | None = None,
+        fixed_opponents_end: dict[str, float] | None = None,
+        fixed_opponents_timesteps: int | None = None,
+        fixed_opponents_delay_timesteps: int = 0,
         delta: float | None = None,
         name: str = "main",
         pool: list[str] | None = None,
@@ -506,6 +590,26 @@ class SelfPlayCallback(CallbackList):
                 )
             self.handicap = OpponentHandicap(timesteps, opponent_mass_start)
             callbacks.append(self.handicap)
+        self.opponent_mix: FixedOpponentSchedule | None = None
+        if fixed_opponents_start is not None:
+            if fixed_opponents_timesteps is None:
+                raise ValueError("fixed_opponents_start needs fixed_opponents_timesteps")
+            self.opponent_mix = FixedOpponentSchedule(
+                _mix(fixed_opponents_start, "fixed_opponents_start"),
+                _mix(fixed_opponents_end, "fixed_opponents_end"),
+                timesteps=_non_negative_int(fixed_opponents_timesteps, "fixed_opponents_timesteps"),
+                delay_timesteps=_non_negative_int(
+                    fixed_opponents_delay_timesteps, "fixed_opponents_delay_timesteps"
+                ),
+            )
+            callbacks.append(self.opponent_mix)
+        elif fixed_opponents_timesteps is not None or fixed_opponents_delay_timesteps:
+            raise ValueError(
+                "fixed_opponents_timesteps and fixed_opponents_delay_timesteps schedule "
+                "fixed_opponents_start, which is not given"
+            )
+        elif fixed_opponents_end is not None:
+            raise ValueError("fixed_opponents_end is the end of fixed_opponents_start's schedule")
         self.learning_rate: LearningRateDecay | None = None
         if learning_rate_final is not None:
             if learning_rate_timesteps is None:
@@ -525,17 +629,18 @@ class SelfPlayCallback(CallbackList):
         self.verbose = verbose
 
     def prime(self, env, timesteps: int = 0) -> None:
-        """Give ``env``'s sub-envs the randomization level and opponent mass of ``timesteps``.
+        """Give ``env``'s sub-envs the randomization level, opponent mass and opponent mix of
+        ``timesteps``.
 
-        SB3's ``learn`` resets the envs before any callback runs, and these two take effect
-        at a reset, so without this the first episode of each env plays the level and mass
-        the env was built with (by default the full game). Call it before the first ``learn``
+        SB3's ``learn`` resets the envs before any callback runs, and these take effect at a
+        reset, so without this the first episode of each env plays the level and mass the env
+        was built with (by default the full game). Call it before the first ``learn``
         (the trainer does, for a new run and a resumed one).
 
         :param env: the model's (vectorized) env
         :param timesteps: the model's timesteps so far
         """
-        for schedule in (self.curriculum, self.handicap):
+        for schedule in (self.curriculum, self.handicap, self.opponent_mix):
             if schedule is not None:
                 env.env_method(schedule.method, schedule.value_at(timesteps))
 

@@ -370,6 +370,9 @@ _PRESET_FLAGS = {
     "seats": "seats",
     "game_kwargs": "game_kwargs",
     "fixed_opponents": "fixed_opponents",
+    "fixed_opponents_start": "fixed_opponents_start",
+    "fixed_opponents_timesteps": "fixed_opponents_timesteps",
+    "fixed_opponents_delay_timesteps": "fixed_opponents_delay_timesteps",
 }
 
 
@@ -867,6 +870,27 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSON",
         help="built-in players mixed into the opponent draw, name -> share of episodes, e.g. "
         "'{\"zero\": 0.1}' (default none: the paper's sampling of the history)",
+    )
+    preset_group.add_argument(
+        "--fixed-opponents-start",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="an opponent curriculum: the mix of built-in players at the start, e.g. "
+        "'{\"zero\": 1.0}', moving to --fixed-opponents over --fixed-opponents-timesteps "
+        "(default none: --fixed-opponents from the start)",
+    )
+    preset_group.add_argument(
+        "--fixed-opponents-timesteps",
+        type=_non_negative_int,
+        default=None,
+        help="timesteps over which the mix moves from --fixed-opponents-start to --fixed-opponents",
+    )
+    preset_group.add_argument(
+        "--fixed-opponents-delay-timesteps",
+        type=_non_negative_int,
+        default=None,
+        help="timesteps the mix holds at --fixed-opponents-start before it moves (default 0)",
     )
     preset_group.add_argument(
         "--snapshot-every",

@@ -78,6 +78,13 @@ _COMMON: dict[str, Any] = {
     "game_kwargs": {},
     # built-in players mixed into the opponent draw, name -> share of episodes; the paper: none
     "fixed_opponents": {},
+    # an opponent curriculum (callbacks.FixedOpponentSchedule; not the paper's): the mix of
+    # built-in players starts at fixed_opponents_start (e.g. {"zero": 1.0}), holds it
+    # fixed_opponents_delay_timesteps, then moves to fixed_opponents over
+    # fixed_opponents_timesteps. None: fixed_opponents from the start
+    "fixed_opponents_start": None,
+    "fixed_opponents_timesteps": None,
+    "fixed_opponents_delay_timesteps": 0,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},
@@ -284,6 +291,15 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     for key in ("alpha_start", "alpha_end", "opponent_mass_start"):
         if float(values[key]) != _COMMON[key]:
             lines.append(f"        {key}: {float(values[key])}")
+    if values["fixed_opponents_start"] is not None:
+        lines += [
+            f"        fixed_opponents_start: {json.dumps(values['fixed_opponents_start'])}",
+            f"        fixed_opponents_end: {json.dumps(values['fixed_opponents'])}",
+            f"        fixed_opponents_timesteps: {values['fixed_opponents_timesteps']}",
+        ]
+        if int(values["fixed_opponents_delay_timesteps"]):
+            delay = values["fixed_opponents_delay_timesteps"]
+            lines.append(f"        fixed_opponents_delay_timesteps: {delay}")
     if values["learning_rate_final"] is not None:
         lines += [
             f"        learning_rate_final: !!float {values['learning_rate_final']:g}",

@@ -241,10 +241,9 @@ class OpponentSampler:
             )
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"OpponentSampler: invalid initial_opponent: {exc}") from exc
-        self._fixed_players: dict[str, Opponent] = {
-            name: make_opponent(name, observation_space, action_space, seed=seed)
-            for name in self.fixed_opponents
-        }
+        self._seed = seed
+        self._fixed_players: dict[str, Opponent] = {}
+        self.set_fixed_opponents(self.fixed_opponents)
         self._rng = np.random.default_rng(seed)
         self._bad: set[str] = set()
         self._roles: dict[str, str | None] = {}  # path -> role recorded in its header
@@ -259,6 +258,16 @@ class OpponentSampler:
         self.last_opponent_version: int | None = None
         self.last_opponent_timestep: int | None = None
         self.last_opponent_path: Path | None = None
+
+    def set_fixed_opponents(self, shares: Mapping[str, float] | None) -> None:
+        """Set the mix of built-in players drawn from the next :meth:`sample` on (see the
+        ``fixed_opponents`` parameter; an opponent curriculum moves it during training)."""
+        self.fixed_opponents = validate_fixed_opponents(shares)
+        for name in self.fixed_opponents:
+            if name not in self._fixed_players:
+                self._fixed_players[name] = make_opponent(
+                    name, self.observation_space, self.action_space, seed=self._seed
+                )
 
     @property
     def root(self) -> Path:

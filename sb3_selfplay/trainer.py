@@ -276,6 +276,17 @@ class Member:
             # .get: runs made before the key existed have no handicap; it rises over the
             # curriculum (the callback's default length)
             opponent_mass_start=float(hyperparams.get("opponent_mass_start", 1.0)),
+            # .get: runs made before these keys existed keep fixed_opponents from the start
+            fixed_opponents_start=hyperparams.get("fixed_opponents_start"),
+            fixed_opponents_end=(
+                None
+                if hyperparams.get("fixed_opponents_start") is None
+                else hyperparams.get("fixed_opponents", {})
+            ),
+            fixed_opponents_timesteps=hyperparams.get("fixed_opponents_timesteps"),
+            fixed_opponents_delay_timesteps=int(
+                hyperparams.get("fixed_opponents_delay_timesteps", 0)
+            ),
             delta=hyperparams["delta"],
             name=self.name,
             pool=list(spec.opponents),
@@ -513,7 +524,37 @@ def _resolve_hyperparams(
         values["fixed_opponents"] = validate_fixed_opponents(values["fixed_opponents"])
     except (TypeError, ValueError) as exc:
         raise TrainerError(str(exc)) from exc
+    _check_opponent_schedule(values)
     return values
+
+
+def _check_opponent_schedule(values: dict[str, Any]) -> None:
+    """Check the opponent curriculum's keys (``fixed_opponents_start`` and its lengths)."""
+    start = values["fixed_opponents_start"]
+    length = values["fixed_opponents_timesteps"]
+    delay = values["fixed_opponents_delay_timesteps"]
+    for key in ("fixed_opponents_timesteps", "fixed_opponents_delay_timesteps"):
+        value = values[key]
+        if value is None:
+            continue
+        if not _is_number(value) or not float(value).is_integer() or value < 0:
+            raise TrainerError(f"{key} must be an integer >= 0, got {value!r}")
+    if start is None:
+        if length is not None or delay:
+            raise TrainerError(
+                "fixed_opponents_timesteps and fixed_opponents_delay_timesteps schedule "
+                "fixed_opponents_start, which is not given"
+            )
+        return
+    try:
+        values["fixed_opponents_start"] = validate_fixed_opponents(start)
+    except (TypeError, ValueError) as exc:
+        raise TrainerError(f"fixed_opponents_start: {exc}") from exc
+    if length is None:
+        raise TrainerError(
+            "fixed_opponents_start needs fixed_opponents_timesteps: the timesteps over which "
+            "the mix moves to fixed_opponents"
+        )
 
 
 #: game keyword arguments the trainer sets itself, and why

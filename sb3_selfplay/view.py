@@ -142,6 +142,13 @@ class SelfPlayEnv(gymnasium.Env):
         """Set the scale of the opponent's masses and inertias (takes effect at the next reset)."""
         self.opponent_mass_scale = positive_fraction(scale, "opponent_mass_scale")
 
+    def set_fixed_opponents(self, shares: dict[str, float] | None) -> None:
+        """Set the mix of built-in opponents drawn from a snapshot directory (see the
+        ``fixed_opponents`` parameter of the class; takes effect at the next reset)."""
+        self.fixed_opponents = validate_fixed_opponents(shares)
+        if self._sampler is not None:
+            self._sampler.set_fixed_opponents(self.fixed_opponents)
+
     def set_opponent_source(
         self, source: Any, delta: float | None = None, pool: list[str] | None = None
     ) -> None:
