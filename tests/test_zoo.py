@@ -344,13 +344,22 @@ def test_continuing_with_i_keeps_the_annealing_schedule(trained: Path) -> None:
     assert (trained / "logs" / "ppo" / f"{FOLDER}_2" / "snapshots").is_dir()
 
 
-def test_a_zoo_entry_with_a_delay_and_a_floor_trains_with_both(tmp_path: Path) -> None:
-    """The generated entry's ``epsilon`` reaches rl-zoo3's VecNormalize (and so the snapshots)
-    and its ``curriculum_delay_timesteps`` the callback: the randomization stays at 0."""
+def test_a_zoo_entry_with_a_delay_a_floor_and_an_opponent_mix_trains_with_them(
+    tmp_path: Path,
+) -> None:
+    """The generated entry's ``epsilon`` reaches rl-zoo3's VecNormalize (and so the snapshots),
+    its ``curriculum_delay_timesteps`` the callback (the randomization stays at 0), and its
+    opponent curriculum the envs (the share of ``zero`` starts at 1 and falls)."""
     from sb3_selfplay.presets import _zoo_entry, preset
     from sb3_selfplay.store import SnapshotStore
 
-    values = {**preset(ENV), "norm_epsilon": 0.01, "curriculum_delay_timesteps": 1000}
+    values = {
+        **preset(ENV),
+        "norm_epsilon": 0.01,
+        "curriculum_delay_timesteps": 1000,
+        "fixed_opponents_start": {"zero": 1.0},
+        "fixed_opponents_timesteps": 1000,
+    }
     conf = tmp_path / "floor.yml"
     conf.write_text("\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)) + "\n")
     out = _run(
@@ -362,12 +371,18 @@ def test_a_zoo_entry_with_a_delay_and_a_floor_trains_with_both(tmp_path: Path) -
         ],
         tmp_path,
     )
-    levels = [
-        float(line.split("|")[2])
-        for line in out.splitlines()
-        if line.strip().startswith("|") and line.split("|")[1].strip() == "randomization"
-    ]
+
+    def logged(key: str) -> list[float]:
+        return [
+            float(line.split("|")[2])
+            for line in out.splitlines()
+            if line.strip().startswith("|") and line.split("|")[1].strip() == key
+        ]
+
+    levels = logged("randomization")
     assert levels and set(levels) == {0.0}, out[-3000:]
+    # pushed at the starts of the two rollouts of 64 timesteps: 1, then 1 - 64 / 1000
+    assert logged("fixed_share_zero") == [1.0, pytest.approx(0.936)], out[-3000:]
     store = SnapshotStore(tmp_path / "logs" / "ppo" / f"{FOLDER}_1" / "snapshots")
     latest = store.load(("main", store.latest_version("main")))
     assert latest.obs_stats is not None and latest.obs_stats.epsilon == 0.01
