@@ -82,7 +82,11 @@ class TwoPlayerGame:
     :param randomization: level in [0, 1]: 0 fixes the world at the middle of every range,
         1 uses the full ranges (paper 5.4.1). Takes effect at the next reset.
     :param reset_noise_scale: half-width of the uniform qpos noise and std of the normal qvel
-        noise at reset (scaled by ``randomization``).
+        noise at reset (scaled by ``randomization``, or by ``reset_noise_floor`` where larger).
+    :param reset_noise_floor: the least level in [0, 1] the reset noise is scaled by; default 0,
+        the noise follows ``randomization``. With 1 the bodies start from noisy poses (their
+        headings turned by up to ~0.2 rad) even in the fixed world of level 0, where the
+        ranges stay at their middles: a policy cannot learn one open-loop run from one start.
     :param render_mode: ``None`` or ``"rgb_array"``.
     :param width: rendered image width.
     :param height: rendered image height.
@@ -121,6 +125,7 @@ class TwoPlayerGame:
         frame_skip: int = 5,
         randomization: float = 1.0,
         reset_noise_scale: float = 0.1,
+        reset_noise_floor: float = 0.0,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -141,6 +146,7 @@ class TwoPlayerGame:
         self.max_steps = int(max_steps)
         self.frame_skip = int(frame_skip)
         self.reset_noise_scale = float(reset_noise_scale)
+        self.reset_noise_floor = unit_interval(reset_noise_floor, "reset_noise_floor")
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         self.set_randomization(randomization)
@@ -374,7 +380,7 @@ class TwoPlayerGame:
         mujoco.mj_resetData(self.model, self.data)
         self.steps = 0
         self._place()
-        scale = self.reset_noise_scale * self.randomization
+        scale = self.reset_noise_scale * max(self.randomization, self.reset_noise_floor)
         if scale > 0:
             for agent in self.agents:
                 qs, vs = agent.qpos_slice, agent.dof_slice
