@@ -62,6 +62,8 @@ def main() -> None:
             rows = next(iter(logs.values()))  # the schedules are the same for every member
             for key in args.also:
                 t, v = series(rows, key)
+                if not t:  # a run without that schedule
+                    continue
                 other.plot([x / 1e6 for x in t], v, styles[index % 4], color="grey", alpha=0.6)
                 other.annotate(
                     f"{key.split('/')[-1]} ({label})", (t[-1] / 1e6, v[-1]), fontsize=7
