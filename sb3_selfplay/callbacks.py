@@ -259,9 +259,11 @@ class FixedOpponentSchedule(_EnvSchedule):
     ``delay_timesteps`` (an opponent curriculum; not the paper's).
 
     With ``start={"zero": 1.0}`` the learner first meets only a motionless body, as the Sumo
-    probes that learned to push one out (docs/benchmarks.md), and the past snapshots take over
-    the draw as the share falls; ``end={}`` ends at the paper's sampling. Each share moves on
-    its own line, so the mix stays a valid one (its sum never passes 1). The views take the mix
+    probes that learned to push one out, and the past snapshots take over the draw as the share
+    falls. Measured (docs/benchmarks.md, fifteenth round): so the trainer's Sumo Ants policies
+    learned the push that half of the episodes against past snapshots had kept from forming.
+    ``end={}`` ends at the paper's sampling. Each share moves on its own line, so the mix stays
+    a valid one (its sum never passes 1). The views take the mix
     at each rollout start (``set_fixed_opponents``) and draw with it from their next reset.
 
     :param start: the mix at the start of training (see
