@@ -65,9 +65,7 @@ def main() -> None:
                 if not t:  # a run without that schedule
                     continue
                 other.plot([x / 1e6 for x in t], v, styles[index % 4], color="grey", alpha=0.6)
-                other.annotate(
-                    f"{key.split('/')[-1]} ({label})", (t[-1] / 1e6, v[-1]), fontsize=7
-                )
+                other.annotate(f"{key.split('/')[-1]} ({label})", (t[-1] / 1e6, v[-1]), fontsize=7)
     ax.set_xlabel("timesteps per policy (M)")
     ax.set_ylabel(args.key)
     ax.set_ylim(-0.02, 1.02)
