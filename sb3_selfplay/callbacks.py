@@ -263,8 +263,8 @@ class FixedOpponentSchedule(_EnvSchedule):
     falls. Measured (docs/benchmarks.md, fifteenth round): so the trainer's Sumo Ants policies
     learned the push that half of the episodes against past snapshots had kept from forming.
     ``end={}`` ends at the paper's sampling. Each share moves on its own line, so the mix stays
-    a valid one (its sum never passes 1). The views take the mix
-    at each rollout start (``set_fixed_opponents``) and draw with it from their next reset.
+    a valid one (its sum never passes 1). The views take the mix at each rollout start
+    (``set_fixed_opponents``) and draw with it from their next reset.
 
     :param start: the mix at the start of training (see
         :func:`~sb3_selfplay.sampling.validate_fixed_opponents`).

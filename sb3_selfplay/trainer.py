@@ -263,6 +263,7 @@ class Member:
 
             outputs.append(TensorBoardOutputFormat(str(Path(tensorboard_log) / self.name)))
         self.model.set_logger(Logger(str(run_dir / LOGS / self.name), outputs))
+        mix_start = hyperparams.get("fixed_opponents_start")
         self.callback = SelfPlayCallback(
             str(run_dir / STORE),
             snapshot_every=int(hyperparams["snapshot_every"]),
@@ -277,12 +278,8 @@ class Member:
             # curriculum (the callback's default length)
             opponent_mass_start=float(hyperparams.get("opponent_mass_start", 1.0)),
             # .get: runs made before these keys existed keep fixed_opponents from the start
-            fixed_opponents_start=hyperparams.get("fixed_opponents_start"),
-            fixed_opponents_end=(
-                None
-                if hyperparams.get("fixed_opponents_start") is None
-                else hyperparams.get("fixed_opponents", {})
-            ),
+            fixed_opponents_start=mix_start,
+            fixed_opponents_end=None if mix_start is None else hyperparams.get("fixed_opponents"),
             fixed_opponents_timesteps=hyperparams.get("fixed_opponents_timesteps"),
             fixed_opponents_delay_timesteps=int(
                 hyperparams.get("fixed_opponents_delay_timesteps", 0)
@@ -465,6 +462,16 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _check_integer(values: dict[str, Any], key: str, minimum: int) -> None:
+    """Refuse ``values[key]`` unless ``None`` or a whole number >= ``minimum`` (a bool, a string,
+    a fraction or an infinity is refused)."""
+    value = values[key]
+    if value is None:
+        return
+    if not _is_number(value) or not float(value).is_integer() or value < minimum:
+        raise TrainerError(f"{key} must be an integer >= {minimum}, got {value!r}")
+
+
 def _resolve_hyperparams(
     env_id: str, algo: str, overrides: dict[str, Any] | None
 ) -> dict[str, Any]:
@@ -502,10 +509,8 @@ def _resolve_hyperparams(
         raise TrainerError(
             "opponent_mass_start below 1 rises to 1 over curriculum_timesteps, which is 0"
         )
-    delay = values["curriculum_delay_timesteps"]
-    if not _is_number(delay) or not float(delay).is_integer() or delay < 0:
-        raise TrainerError(f"curriculum_delay_timesteps must be an integer >= 0, got {delay!r}")
-    if delay and not int(values["curriculum_timesteps"]):
+    _check_integer(values, "curriculum_delay_timesteps", 0)
+    if values["curriculum_delay_timesteps"] and not int(values["curriculum_timesteps"]):
         raise TrainerError(
             "curriculum_delay_timesteps delays the rise over curriculum_timesteps, which is 0"
         )
@@ -515,8 +520,7 @@ def _resolve_hyperparams(
             "learning_rate_final and learning_rate_timesteps go together: "
             f"got {final!r} and {decay!r}"
         )
-    if decay is not None and (not _is_number(decay) or int(decay) != decay or decay < 1):
-        raise TrainerError(f"learning_rate_timesteps must be an integer >= 1, got {decay!r}")
+    _check_integer(values, "learning_rate_timesteps", 1)
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])
@@ -530,15 +534,11 @@ def _resolve_hyperparams(
 
 def _check_opponent_schedule(values: dict[str, Any]) -> None:
     """Check the opponent curriculum's keys (``fixed_opponents_start`` and its lengths)."""
+    _check_integer(values, "fixed_opponents_timesteps", 0)
+    _check_integer(values, "fixed_opponents_delay_timesteps", 0)
     start = values["fixed_opponents_start"]
     length = values["fixed_opponents_timesteps"]
     delay = values["fixed_opponents_delay_timesteps"]
-    for key in ("fixed_opponents_timesteps", "fixed_opponents_delay_timesteps"):
-        value = values[key]
-        if value is None:
-            continue
-        if not _is_number(value) or not float(value).is_integer() or value < 0:
-            raise TrainerError(f"{key} must be an integer >= 0, got {value!r}")
     if start is None:
         if length is not None or delay:
             raise TrainerError(
