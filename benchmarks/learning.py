@@ -32,7 +32,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import default_zoo, machine_description, markdown_table, today  # noqa: E402
-from sb3_selfplay.envs import GAMES  # noqa: E402
+from sb3_selfplay.envs import GAMES, make_game  # noqa: E402
 
 import sb3_selfplay  # noqa: E402,F401
 from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
@@ -52,6 +52,37 @@ RELEASED = {
         1: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
     },
 }
+
+#: game keyword arguments that change the observation: the checkpoints are played in the paper's
+#: game with these set as in training (their snapshots take that observation)
+OBSERVATION_KWARGS = ("egocentric_observation",)
+
+
+class _PaperObservation:
+    """A released agent in a game whose observation carries extra blocks after the paper's:
+    it sees the paper's part (the extra blocks are appended, so that part is a prefix).
+
+    :param player: the released agent (``act``/``reset``).
+    :param size: length of the paper's observation for its seat.
+    """
+
+    def __init__(self, player: Any, size: int) -> None:
+        self.player, self.size = player, size
+        self.name = getattr(player, "name", "released")
+
+    def reset(self) -> None:
+        self.player.reset()
+
+    def act(self, observation: Any) -> Any:
+        return self.player.act(observation[: self.size])
+
+
+def _observation_kwargs(out: Path) -> dict[str, Any]:
+    """The run's :data:`OBSERVATION_KWARGS`, from its ``run.json`` (the rest of its game kwargs
+    shape the reward or the curriculum: the checkpoints are measured in the paper's game)."""
+    hyperparams = json.loads((out / "run" / "run.json").read_text())["hyperparams"]
+    game_kwargs = hyperparams.get("game_kwargs") or {}
+    return {key: game_kwargs[key] for key in OBSERVATION_KWARGS if key in game_kwargs}
 
 
 def _rss_mb() -> tuple[float, float]:
@@ -217,16 +248,31 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
     have_released = bool(released) and all(p.is_file() for p in released.values())
     half = max(1, args.games // 2)
+    kwargs = _observation_kwargs(out)
+    paper = make_game(game, parallel=False)
+    paper_sizes = [space.shape[0] for space in paper.observation_spaces]
+    paper.close()
     for row in rows:
         path = _player(row)
-        row["zero"] = _result(play_match(game, path, "zero", n_games=args.games, seed=1000))
-        row["random"] = _result(play_match(game, path, "random", n_games=args.games, seed=2000))
+        for fixed, seed in (("zero", 1000), ("random", 2000)):
+            match = play_match(game, path, fixed, n_games=args.games, seed=seed, game_kwargs=kwargs)
+            row[fixed] = _result(match)
         if have_released:  # the released agents are seat-specific: the learner takes the other
             total = MatchResult()
             for seat in (0, 1):
                 ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
+                if kwargs:
+                    ref = _PaperObservation(ref, paper_sizes[1 - seat])
                 learner = path if isinstance(path, str) else path[seat]
-                part = play_match(game, learner, ref, n_games=half, seat_a=seat, seed=3000 + seat)
+                part = play_match(
+                    game,
+                    learner,
+                    ref,
+                    n_games=half,
+                    seat_a=seat,
+                    seed=3000 + seat,
+                    game_kwargs=kwargs,
+                )
                 total.wins += part.wins
                 total.draws += part.draws
                 total.losses += part.losses
@@ -238,7 +284,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
             flush=True,
         )
     players = {f"c{row['checkpoint']}": _player(row) for row in rows}
-    cross = cross_play(game, players, n_games=args.elo_games, seed=4000)
+    cross = cross_play(game, players, n_games=args.elo_games, seed=4000, game_kwargs=kwargs)
     ratings = cross.ratings()
     for row in rows:
         row["elo"] = ratings[f"c{row['checkpoint']}"]

@@ -40,7 +40,8 @@ class SumoGame(TwoPlayerGame):
     judged on the torso height above the ring's surface.
 
     Observation: the body's blocks (SPEC §2), opponent qpos, opponent xy minus own xy, own torso
-    ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``
+    ``xmat``, then ``[R, R - ||own xy||, R - ||opponent xy||, max_steps - steps]``, then, with
+    ``egocentric_observation``, the other torso and the ring's centre in the torso's frame
     (``observation_structures`` names them).
 
     Episode End:
@@ -82,6 +83,13 @@ class SumoGame(TwoPlayerGame):
     :param practice_start_distance: the agents' distance at a practice bout's start (m),
         default 1.8: two ants stand apart, where the paper's placement on a 2 m ring starts
         them interlocked and both fall out.
+    :param egocentric_observation: append ``opponent_egocentric_xy`` and
+        ``ring_center_egocentric_xy`` to the observation: the other torso and the ring's centre
+        relative to the agent's torso, in the torso's own frame (3 coordinates each: the offset
+        on the ground rotated by the transposed ``xmat``). Default ``False``: the paper's
+        observation, which the released agents take. The paper's blocks hold the same facts
+        in the world's frame (``opponent_relative_xy`` and ``torso_xmat``), so a policy must
+        learn the rotation to steer; these hand it over (not the paper's).
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
     The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
@@ -110,6 +118,7 @@ class SumoGame(TwoPlayerGame):
         practice_share: float = 0.0,
         practice_radius: float = 2.0,
         practice_start_distance: float = 1.8,
+        egocentric_observation: bool = False,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -154,6 +163,11 @@ class SumoGame(TwoPlayerGame):
                 f"practice_radius must be at most the largest ring's radius "
                 f"{self.radius_range[1]:g}, got {practice_radius!r}"
             )
+        if not isinstance(egocentric_observation, (bool, np.bool_)):
+            raise TypeError(
+                f"egocentric_observation must be True or False, got {egocentric_observation!r}"
+            )
+        self.egocentric_observation = bool(egocentric_observation)
         self.practice_bout = False
         self.radius = (low + high) / 2.0
         self.contact_happened = False
@@ -211,24 +225,27 @@ class SumoGame(TwoPlayerGame):
         data = self.data
         my_xy, other_xy = me.torso_xy(data), other.torso_xy(data)
         radius = self.radius
-        return np.concatenate(
-            me.own_blocks(data)
-            + [
-                other.qpos(data),
-                other_xy - my_xy,
-                me.torso_xmat(data),
-                [
-                    radius,
-                    radius - me.torso_radius(data),
-                    radius - other.torso_radius(data),
-                    self.max_steps - self.steps,
-                ],
-            ]
-        )
+        xmat = me.torso_xmat(data)
+        blocks = me.own_blocks(data) + [
+            other.qpos(data),
+            other_xy - my_xy,
+            xmat,
+            [
+                radius,
+                radius - me.torso_radius(data),
+                radius - other.torso_radius(data),
+                self.max_steps - self.steps,
+            ],
+        ]
+        if self.egocentric_observation:
+            # world -> torso frame: the transpose of the torso's rotation, on the ground offset
+            to_torso = xmat.reshape(3, 3)[:2].T
+            blocks += [to_torso @ (other_xy - my_xy), to_torso @ -my_xy]
+        return np.concatenate(blocks)
 
     def _observation_structure(self, seat: int) -> dict[str, int]:
         me, other = self.agents[seat], self.agents[1 - seat]
-        return {
+        structure = {
             **me.own_structure(),
             "opponent_qpos": other.nq,
             "opponent_relative_xy": 2,
@@ -238,6 +255,9 @@ class SumoGame(TwoPlayerGame):
             "opponent_ring_margin": 1,
             "steps_left": 1,
         }
+        if self.egocentric_observation:
+            structure.update(opponent_egocentric_xy=3, ring_center_egocentric_xy=3)
+        return structure
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action)
