@@ -83,8 +83,8 @@ class SumoGame(TwoPlayerGame):
     :param practice_start_distance: the agents' distance at a practice bout's start (m),
         default 1.8: two ants stand apart, where the paper's placement on a 2 m ring starts
         them interlocked and both fall out.
-    :param egocentric_observation: append ``opponent_egocentric_xy`` and
-        ``ring_center_egocentric_xy`` to the observation: the other torso and the ring's centre
+    :param egocentric_observation: append ``opponent_in_torso_frame`` and
+        ``ring_center_in_torso_frame`` to the observation: the other torso and the ring's centre
         relative to the agent's torso, in the torso's own frame (3 coordinates each: the offset
         on the ground rotated by the transposed ``xmat``). Default ``False``: the paper's
         observation, which the released agents take. The paper's blocks hold the same facts
@@ -225,10 +225,10 @@ class SumoGame(TwoPlayerGame):
         data = self.data
         my_xy, other_xy = me.torso_xy(data), other.torso_xy(data)
         radius = self.radius
-        xmat = me.torso_xmat(data)
+        xmat, offset = me.torso_xmat(data), other_xy - my_xy
         blocks = me.own_blocks(data) + [
             other.qpos(data),
-            other_xy - my_xy,
+            offset,
             xmat,
             [
                 radius,
@@ -240,7 +240,7 @@ class SumoGame(TwoPlayerGame):
         if self.egocentric_observation:
             # world -> torso frame: the transpose of the torso's rotation, on the ground offset
             to_torso = xmat.reshape(3, 3)[:2].T
-            blocks += [to_torso @ (other_xy - my_xy), to_torso @ -my_xy]
+            blocks += [to_torso @ offset, to_torso @ -my_xy]
         return np.concatenate(blocks)
 
     def _observation_structure(self, seat: int) -> dict[str, int]:
@@ -256,7 +256,7 @@ class SumoGame(TwoPlayerGame):
             "steps_left": 1,
         }
         if self.egocentric_observation:
-            structure.update(opponent_egocentric_xy=3, ring_center_egocentric_xy=3)
+            structure.update(opponent_in_torso_frame=3, ring_center_in_torso_frame=3)
         return structure
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:

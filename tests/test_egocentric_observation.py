@@ -38,9 +38,9 @@ def test_the_paper_observation_is_kept_and_the_two_blocks_follow_it(body):
     assert extended[0].shape == (plain[0].shape[0] + 6,)
     np.testing.assert_array_equal(extended[0][:-6], plain[0])
     structure = egocentric.observation_structures[0]
-    assert list(structure)[-2:] == ["opponent_egocentric_xy", "ring_center_egocentric_xy"]
+    assert list(structure)[-2:] == ["opponent_in_torso_frame", "ring_center_in_torso_frame"]
     assert sum(structure.values()) == egocentric.observation_spaces[0].shape[0]
-    assert "opponent_egocentric_xy" not in paper.observation_structures[0]
+    assert "opponent_in_torso_frame" not in paper.observation_structures[0]
     paper.close()
     egocentric.close()
 
