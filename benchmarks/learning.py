@@ -32,14 +32,14 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import default_zoo, machine_description, markdown_table, today  # noqa: E402
-from sb3_selfplay.envs import GAMES, make_game  # noqa: E402
+from sb3_selfplay.envs import GAMES  # noqa: E402
 
 import sb3_selfplay  # noqa: E402,F401
 from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
-from sb3_selfplay.reference import load_reference_agent  # noqa: E402
+from sb3_selfplay.reference import ReferencePolicy, load_reference_agent  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
 from sb3_selfplay.store import SnapshotStore  # noqa: E402
-from sb3_selfplay.trainer import STORE, SelfPlayTrainer, train_in_workers  # noqa: E402
+from sb3_selfplay.trainer import RUN_FILE, STORE, SelfPlayTrainer, train_in_workers  # noqa: E402
 
 #: the released agent each game is measured against: file name per seat it plays
 RELEASED = {
@@ -60,15 +60,15 @@ OBSERVATION_KWARGS = ("egocentric_observation",)
 
 class _PaperObservation:
     """A released agent in a game whose observation carries extra blocks after the paper's:
-    it sees the paper's part (the extra blocks are appended, so that part is a prefix).
+    it sees the paper's part, the first ``observation_dim`` features (the extra blocks are
+    appended, so that part is a prefix).
 
-    :param player: the released agent (``act``/``reset``).
-    :param size: length of the paper's observation for its seat.
+    :param player: the released agent (a :class:`~sb3_selfplay.reference.ReferencePolicy`).
     """
 
-    def __init__(self, player: Any, size: int) -> None:
-        self.player, self.size = player, size
-        self.name = getattr(player, "name", "released")
+    def __init__(self, player: ReferencePolicy) -> None:
+        self.player, self.size = player, player.observation_dim
+        self.name = player.name
 
     def reset(self) -> None:
         self.player.reset()
@@ -80,7 +80,7 @@ class _PaperObservation:
 def _observation_kwargs(out: Path) -> dict[str, Any]:
     """The run's :data:`OBSERVATION_KWARGS`, from its ``run.json`` (the rest of its game kwargs
     shape the reward or the curriculum: the checkpoints are measured in the paper's game)."""
-    hyperparams = json.loads((out / "run" / "run.json").read_text())["hyperparams"]
+    hyperparams = json.loads((out / "run" / RUN_FILE).read_text())["hyperparams"]
     game_kwargs = hyperparams.get("game_kwargs") or {}
     return {key: game_kwargs[key] for key in OBSERVATION_KWARGS if key in game_kwargs}
 
@@ -249,9 +249,6 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     have_released = bool(released) and all(p.is_file() for p in released.values())
     half = max(1, args.games // 2)
     kwargs = _observation_kwargs(out)
-    paper = make_game(game, parallel=False)
-    paper_sizes = [space.shape[0] for space in paper.observation_spaces]
-    paper.close()
     for row in rows:
         path = _player(row)
         for fixed, seed in (("zero", 1000), ("random", 2000)):
@@ -262,7 +259,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
             for seat in (0, 1):
                 ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
                 if kwargs:
-                    ref = _PaperObservation(ref, paper_sizes[1 - seat])
+                    ref = _PaperObservation(ref)
                 learner = path if isinstance(path, str) else path[seat]
                 part = play_match(
                     game,
