@@ -38,7 +38,9 @@ line then starts with the scale of the moment.
 ``f`` over ``--randomization-timesteps`` (the library's ``RandomizationCurriculum``, as in
 training): does a push learned in the middle of every range survive as the ring's size and the
 starts spread? ``--randomization-delay d`` holds the level at ``--randomization`` for the first
-``d`` timesteps before it rises (the curriculum's ``delay_timesteps``).
+``d`` timesteps before it rises (the curriculum's ``delay_timesteps``). ``--target-kl k``
+stops each update's epochs once the KL to the rollout's policy passes ``1.5 k`` (SB3's
+``target_kl``; default none, as the Sumo preset).
 
 ``--topple-weight w`` adds ``w * (h_before - h_after) / dt``, the speed at which the other
 ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the fall line and a
@@ -243,11 +245,18 @@ def main() -> None:
         default=1e-8,
         help="VecNormalize's epsilon: a floor under every feature's variance",
     )
+    parser.add_argument(
+        "--target-kl",
+        type=float,
+        default=None,
+        help="SB3's target_kl: an update's epochs stop once the KL passes 1.5 x this",
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     values = preset("SumoAnts-v0")
+    values["target_kl"] = args.target_kl
     game_kwargs = json.loads(args.game_kwargs)
 
     def make() -> gymnasium.Env:
@@ -297,6 +306,7 @@ def main() -> None:
         f"{'' if curriculum is None else f' -> {level_final} over {args.randomization_timesteps}'}"
         f"{'' if curriculum is None else f' after {args.randomization_delay}'}"
         f", vs {args.opponent}, normalization epsilon {args.norm_epsilon:g}"
+        f", target_kl {args.target_kl}"
     )
     callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]
     model.learn(args.timesteps, callback=CallbackList(callbacks))
