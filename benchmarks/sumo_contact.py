@@ -5,10 +5,12 @@ The player takes seat 0, ``zero`` seat 1, at the game's randomization level (def
 measured game). Per game it prints the outcome, the steps, the first step with contact, how far
 the other ant's centre of mass moved from its start, the other ant's
 torso height averaged over the steps with contact (a motionless ant's rests at 0.872 m), the
-player's speed toward the other ant over the same steps, and the body pairs in contact most
-often; then the same averaged over the games that the player won and over the others. Steps
-before ``--settle`` (default 50: the drop onto the ring takes about 40) are left out of the
-contact figures, so that a contact while the ants still fall does not count as a lift.
+player's speed toward the other ant over the same steps, the steps with contact, the other
+ant's distance to the ring's edge at the first contact and at the end (below 0: out), and the
+body pairs in contact most often; then the same averaged over the games that the player won
+and over the others. Steps before ``--settle`` (default 50: the drop onto the ring takes about
+40) are left out of the contact figures, so that a contact while the ants still fall does not
+count as a lift.
 
     python benchmarks/sumo_contact.py                      # the released v1 agent
     python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors
@@ -41,6 +43,9 @@ class Game:
     other_moved: float
     other_z_touching: float
     speed_toward: float
+    contact_steps: int
+    edge_at_contact: float
+    edge_at_end: float
     pairs: list[tuple[tuple[str, str], int]] = field(default_factory=list)
 
 
@@ -56,6 +61,11 @@ def _body_names(model: mujoco.MjModel) -> list[str]:
     return names
 
 
+def _edge(game) -> float:
+    """How far the other ant's torso is from the ring's edge (m; below 0: out)."""
+    return float(game.radius - game.agents[1].torso_radius(game.data))
+
+
 def play(player, game, seed: int, settle: int = 50) -> Game:
     """One game of ``player`` (seat 0) against ``zero`` (seat 1); contacts count from step
     ``settle`` on."""
@@ -68,7 +78,7 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
     player.reset()
     start = game.agents[1].com(game.data)[:2].copy()
     pairs: collections.Counter = collections.Counter()
-    heights, speeds, first = [], [], None
+    heights, speeds, first, edge_at_contact = [], [], None, float("nan")
     while True:
         before = game.agents[0].com(game.data)[:2].copy()
         actions = [player.act(observations[0]), zero.act(observations[1])]
@@ -82,13 +92,15 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
                 touching = True
                 pairs[tuple(sorted((names[a], names[b])))] += 1
         if touching:
-            first = game.steps if first is None else first
+            if first is None:
+                first, edge_at_contact = game.steps, _edge(game)
             me, other = (agent.com(data)[:2] for agent in game.agents)
             toward = (other - me) / max(float(np.linalg.norm(other - me)), 1e-9)
             heights.append(game.agents[1].torso_z(data))
             speeds.append(float((me - before) @ toward) / game.dt)
         if terminated or truncated:
             break
+    edge_at_end = _edge(game)
     moved = float(np.linalg.norm(game.agents[1].com(game.data)[:2] - start))
     return Game(
         outcome=infos[0].get("outcome", "draw"),
@@ -97,6 +109,9 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
         other_moved=moved,
         other_z_touching=float(np.mean(heights)) if heights else float("nan"),
         speed_toward=float(np.mean(speeds)) if speeds else float("nan"),
+        contact_steps=len(speeds),
+        edge_at_contact=edge_at_contact,
+        edge_at_end=edge_at_end,
         pairs=pairs.most_common(3),
     )
 
@@ -107,10 +122,14 @@ def _summary(label: str, games: list[Game]) -> str:
     touched = [g for g in games if g.first_contact is not None]
     z = np.mean([g.other_z_touching for g in touched]) if touched else float("nan")
     speed = np.mean([g.speed_toward for g in touched]) if touched else float("nan")
+    at_contact = np.mean([g.edge_at_contact for g in touched]) if touched else float("nan")
+    steps = np.mean([g.contact_steps for g in touched]) if touched else float("nan")
     return (
         f"{label}: {len(games)} games, contact in {len(touched)}, other ant moved"
         f" {np.mean([g.other_moved for g in games]):.2f} m, its torso while touching {z:.3f} m,"
-        f" speed toward it while touching {speed:.2f} m/s"
+        f" speed toward it while touching {speed:.2f} m/s, steps touching {steps:.0f},"
+        f" its distance to the edge at first contact {at_contact:.2f} m and at the end"
+        f" {np.mean([g.edge_at_end for g in games]):.2f} m"
     )
 
 
@@ -142,7 +161,9 @@ def main() -> None:
             f"game {index:2d}: {result.outcome:4s} {result.steps:3d} steps, first contact"
             f" {result.first_contact}, other ant moved {result.other_moved:.2f} m, its torso"
             f" while touching {result.other_z_touching:.3f} m, speed toward it"
-            f" {result.speed_toward:.2f} m/s, {result.pairs}"
+            f" {result.speed_toward:.2f} m/s, {result.contact_steps} steps touching, to the"
+            f" edge {result.edge_at_contact:.2f} m at contact, {result.edge_at_end:.2f} m at the"
+            f" end, {result.pairs}"
         )
     print(_summary("won", [g for g in games if g.outcome == "win"]))
     print(_summary("not won", [g for g in games if g.outcome != "win"]))
