@@ -6,8 +6,9 @@ measured game). Per game it prints the outcome, the steps, the first step with c
 the other ant's centre of mass moved from its start, the other ant's
 torso height averaged over the steps with contact (a motionless ant's rests at 0.872 m), the
 player's speed toward the other ant over the same steps, the steps with contact, the other
-ant's distance to the ring's edge at the first contact and at the end (below 0: out), and the
-body pairs in contact most often; then the same averaged over the games that the player won
+ant's distance to the ring's edge at the first contact and at the end (below 0: out), how the
+game ended (who fell or left the ring, or the time limit), and the body pairs in contact most
+often; then the tally of the endings and the same averaged over the games that the player won
 and over the others. Steps before ``--settle`` (default 50: the drop onto the ring takes about
 40) are left out of the contact figures, so that a contact while the ants still fall does not
 count as a lift.
@@ -46,6 +47,7 @@ class Game:
     contact_steps: int
     edge_at_contact: float
     edge_at_end: float
+    ended: str
     pairs: list[tuple[tuple[str, str], int]] = field(default_factory=list)
 
 
@@ -64,6 +66,18 @@ def _body_names(model: mujoco.MjModel) -> list[str]:
 def _edge(game) -> float:
     """How far the other ant's torso is from the ring's edge (m; below 0: out)."""
     return float(game.radius - game.agents[1].torso_radius(game.data))
+
+
+def _ended(game) -> str:
+    """How the game ended: ``"time"``, or who (``player``, ``other``) fell or left the ring."""
+    how = []
+    for seat, who in enumerate(("player", "other")):
+        agent = game.agents[seat]
+        if agent.torso_z(game.data) <= game.body.sumo_fallen_z:
+            how.append(f"{who} fell")
+        elif agent.torso_radius(game.data) > game.radius:
+            how.append(f"{who} out")
+    return ", ".join(how) or "time"
 
 
 def play(player, game, seed: int, settle: int = 50) -> Game:
@@ -112,6 +126,7 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
         contact_steps=len(speeds),
         edge_at_contact=edge_at_contact,
         edge_at_end=edge_at_end,
+        ended=_ended(game),
         pairs=pairs.most_common(3),
     )
 
@@ -158,13 +173,16 @@ def main() -> None:
         result = play(player, game, seed=1000 + index, settle=args.settle)
         games.append(result)
         print(
-            f"game {index:2d}: {result.outcome:4s} {result.steps:3d} steps, first contact"
+            f"game {index:2d}: {result.outcome:4s} ({result.ended}) {result.steps:3d} steps,"
+            f" first contact"
             f" {result.first_contact}, other ant moved {result.other_moved:.2f} m, its torso"
             f" while touching {result.other_z_touching:.3f} m, speed toward it"
             f" {result.speed_toward:.2f} m/s, {result.contact_steps} steps touching, to the"
             f" edge {result.edge_at_contact:.2f} m at contact, {result.edge_at_end:.2f} m at the"
             f" end, {result.pairs}"
         )
+    ends = collections.Counter(g.ended for g in games)
+    print("how the games ended: " + ", ".join(f"{k} {n}" for k, n in ends.most_common()))
     print(_summary("won", [g for g in games if g.outcome == "win"]))
     print(_summary("not won", [g for g in games if g.outcome != "win"]))
 
