@@ -7,8 +7,9 @@ dense reward alone; below 1 mixed with the sparse win/loss reward) plus, optiona
 a static term ``-w * gap`` (the distance between the two centres of mass, as Run to Goal's
 ``-|x - g|``) and the game's optional speed terms (``--game-kwargs``). Every ``--every``
 timesteps it prints, over the last 40 finished episodes: the mean closest gap, how many touched
-the other ant, how many pushed it out of the ring or made it fall ("opponent out"), and the mean of
-the lowest height the other ant's torso reached ("opp lowest z"; it falls at 0.8 m).
+the other ant, how many pushed it out of the ring or made it fall ("opponent out"),
+how many ended with the learner fallen or out of the ring, after a contact or not ("lost"),
+and the mean of the lowest height the other ant's torso reached ("opp lowest z"; it falls at 0.8 m).
 
 ``--push-out-weight w`` adds ``w * r``, ``r`` the other ant's torso distance from the ring's
 centre: a static term, paid at every step for where the other ant stands, as ``-w * gap`` is for
@@ -151,6 +152,8 @@ class ProbeTerms(gymnasium.Wrapper):
             self.highest = max(self.highest, z)
             reward += self.lift_weight * max(0.0, z - LIFT_FLOOR)
         info["opponent_highest_z"] = self.highest
+        view = self.env.unwrapped
+        info["learner_fell_or_out"] = bool(terminated and view.game.lost(view.seat))
         height = self._topple_height(z)
         topple = self.topple_weight * (self.height - height) / self.env.unwrapped.game.dt
         self.height = height
@@ -178,18 +181,19 @@ class Progress(EpisodeProgress):
         self.handicap = handicap
         self.curriculum = curriculum
 
-    def record(self, info: dict) -> tuple[float, bool, bool, float, float]:
-        out = info.get("outcome") == "win"
+    def record(self, info: dict) -> tuple[float, bool, bool, float, float, bool]:
+        out, lost = info.get("outcome") == "win", info["learner_fell_or_out"]
         lowest, highest = info["opponent_lowest_z"], info["opponent_highest_z"]
-        return info["closest_gap"], info["touched"], out, lowest, highest
+        return info["closest_gap"], info["touched"], out, lowest, highest, lost
 
-    def describe(self, recent: list[tuple[float, bool, bool, float, float]]) -> str:
+    def describe(self, recent: list[tuple[float, bool, bool, float, float, bool]]) -> str:
         return (
             f"{'' if self.handicap is None else f'mass x{self.handicap.value:.2f} '}"
             f"{'' if self.curriculum is None else f'rand {self.curriculum.value:.2f} '}"
             f"closest gap {np.mean([e[0] for e in recent]):4.2f} m"
             f"  touched {sum(e[1] for e in recent)}/{len(recent)}"
             f"  opponent out {sum(e[2] for e in recent)}/{len(recent)}"
+            f"  lost {sum(e[5] for e in recent)}/{len(recent)}"
             f"  opp lowest z {np.mean([e[3] for e in recent]):5.3f} m"
             f"  opp highest z {np.mean([e[4] for e in recent if e[1]] or [0.0]):5.3f} m"
         )
