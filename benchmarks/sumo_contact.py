@@ -9,18 +9,24 @@ player's speed toward the other ant over the same steps, the steps with contact,
 ant's distance to the ring's edge at the first contact and at the end (below 0: out), how the
 game ended (who fell or left the ring, or the time limit), and the body pairs in contact most
 often; then the tally of the endings and the same averaged over the games that the player won
-and over the others. Steps before ``--settle`` (default 50: the drop onto the ring takes about
+and over the others. Last, what the player was paid: its dense reward per step, term by term,
+and its return mixed as in training (``--alpha``, default 0.5: ``alpha * dense + (1 - alpha) *
+sparse``) for each way a game ended, with the game's shaping terms set by ``--game-kwargs``
+(as in the run that trained the player): does surviving to the time limit pay more than
+falling early? Steps before ``--settle`` (default 50: the drop onto the ring takes about
 40) are left out of the contact figures, so that a contact while the ants still fall does not
 count as a lift.
 
     python benchmarks/sumo_contact.py                      # the released v1 agent
-    python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors
+    python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors \
+        --game-kwargs '{"gap_cost_weight": 1, "push_reward_weight": 3}'
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import json
 from dataclasses import dataclass, field
 
 import mujoco
@@ -48,6 +54,8 @@ class Game:
     edge_at_contact: float
     edge_at_end: float
     ended: str
+    dense: dict[str, float]
+    sparse: float
     pairs: list[tuple[tuple[str, str], int]] = field(default_factory=list)
 
 
@@ -93,10 +101,14 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
     start = game.agents[1].com(game.data)[:2].copy()
     pairs: collections.Counter = collections.Counter()
     heights, speeds, first, edge_at_contact = [], [], None, float("nan")
+    dense: collections.Counter = collections.Counter()
     while True:
         before = game.agents[0].com(game.data)[:2].copy()
         actions = [player.act(observations[0]), zero.act(observations[1])]
         observations, terminated, truncated, infos = game.step(actions)
+        dense.update(
+            {k: v for k, v in infos[0].items() if k.startswith("reward_") and k != "reward_sparse"}
+        )
         data = game.data
         touching = False
         landed = game.steps >= settle
@@ -127,6 +139,8 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
         edge_at_contact=edge_at_contact,
         edge_at_end=edge_at_end,
         ended=_ended(game),
+        dense=dict(dense),
+        sparse=float(infos[0]["reward_sparse"]),
         pairs=pairs.most_common(3),
     )
 
@@ -148,6 +162,30 @@ def _summary(label: str, games: list[Game]) -> str:
     )
 
 
+def _pay(games: list[Game], alpha: float) -> list[str]:
+    """The dense reward per step, term by term, and the mixed return, per way of ending."""
+    lines = []
+    terms = sorted({k for g in games for k in g.dense})
+    steps = sum(g.steps for g in games)
+    per_step = ", ".join(
+        f"{k.removeprefix('reward_')} {sum(g.dense.get(k, 0.0) for g in games) / steps:+.2f}"
+        for k in terms
+    )
+    lines.append(f"dense reward per step over all games: {per_step}")
+    by_end: dict[str, list[Game]] = collections.defaultdict(list)
+    for g in games:
+        by_end[f"{g.outcome} ({g.ended})"].append(g)
+    for end, group in sorted(by_end.items()):
+        mixed = [alpha * g.dense["reward_dense"] + (1 - alpha) * g.sparse for g in group]
+        lines.append(
+            f"{end}: {len(group)} games, {np.mean([g.steps for g in group]):.0f} steps,"
+            f" dense return {np.mean([g.dense['reward_dense'] for g in group]):.0f},"
+            f" sparse {np.mean([g.sparse for g in group]):.0f}, mixed (alpha {alpha})"
+            f" {np.mean(mixed):.0f}"
+        )
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -157,8 +195,14 @@ def main() -> None:
     parser.add_argument("--games", type=int, default=20)
     parser.add_argument("--randomization", type=float, default=1.0)
     parser.add_argument("--settle", type=int, default=50, help="steps before contacts count")
+    parser.add_argument(
+        "--game-kwargs", type=json.loads, default={}, help="JSON game keyword arguments"
+    )
+    parser.add_argument("--alpha", type=float, default=0.5, help="weight of the dense reward")
     args = parser.parse_args()
-    game = make_game("sumo-ants", parallel=False, randomization=args.randomization)
+    game = make_game(
+        "sumo-ants", parallel=False, randomization=args.randomization, **args.game_kwargs
+    )
     if args.player is None:
         player = load_reference_agent(f"{args.zoo}/{RELEASED}", "sumo-ants", seat=0)
         label = f"released {RELEASED}"
@@ -167,7 +211,7 @@ def main() -> None:
             args.player, game.observation_spaces[0], game.action_spaces[0], deterministic=True
         )
         label = args.player
-    print(f"{label} (seat 0) vs zero, randomization {args.randomization}")
+    print(f"{label} (seat 0) vs zero, randomization {args.randomization}, {args.game_kwargs}")
     games = []
     for index in range(args.games):
         result = play(player, game, seed=1000 + index, settle=args.settle)
@@ -185,6 +229,8 @@ def main() -> None:
     print("how the games ended: " + ", ".join(f"{k} {n}" for k, n in ends.most_common()))
     print(_summary("won", [g for g in games if g.outcome == "win"]))
     print(_summary("not won", [g for g in games if g.outcome != "win"]))
+    for line in _pay(games, args.alpha):
+        print(line)
 
 
 if __name__ == "__main__":
