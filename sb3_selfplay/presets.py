@@ -111,6 +111,37 @@ _SEATS = {"run-to-goal-ants": "separate", "run-to-goal-humans": "separate"}
 #: 75% against zero (68% without) and was as good or better at 6 of its 7 later checkpoints.
 #: Other games, and the LSTM, are unmeasured and keep every epoch.
 _TARGET_KL = {"run-to-goal-ants": 0.03}
+#: Sumo Ants' own recipe (not the paper's), over the keys above, for both algorithms. Measured
+#: with the MLP (docs/benchmarks.md, tenth to eighteenth rounds): with the paper's recipe
+#: (one shared policy, alpha 1 -> 0, the paper's dense reward) every Sumo Ants hour stayed
+#: at 5-8% against ``zero`` and 7-20% against ``random``. This one (a policy per seat, alpha held
+#: at 0.5, an opponent curriculum: every episode against a lightened ``zero`` for 1M timesteps
+#: per policy, then 25%, the opponent's mass 0.25 -> 1 and the randomization held at 0 for 1M
+#: then 0 -> 1 over 2M, a floor under the normalization, and shaping terms that pay for
+#: closing in, pushing, standing and the reset noise in the fixed world) ended its hour at 25%
+#: against ``zero`` (35% at its best checkpoint) and 38% against ``random``; both targets
+#: (60%, 70%) are missed.
+_GAME_RECIPES: dict[str, dict[str, Any]] = {
+    "sumo-ants": {
+        "seats": "separate",
+        "alpha_start": 0.5,
+        "alpha_end": 0.5,
+        "opponent_mass_start": 0.25,
+        "fixed_opponents": {"zero": 0.25},
+        "fixed_opponents_start": {"zero": 1.0},
+        "fixed_opponents_delay_timesteps": 1_000_000,
+        "fixed_opponents_timesteps": 1_000_000,
+        "curriculum_timesteps": 2_000_000,
+        "curriculum_delay_timesteps": 1_000_000,
+        "norm_epsilon": 0.01,
+        "game_kwargs": {
+            "gap_cost_weight": 1.0,
+            "push_reward_weight": 3.0,
+            "reset_noise_floor": 1.0,
+            "healthy_reward": 4.0,
+        },
+    },
+}
 #: values of the ``seats`` key
 SEATS = ("shared", "separate")
 
@@ -162,6 +193,7 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
     values["seats"] = _SEATS.get(game, "shared")
     values["target_kl"] = _TARGET_KL.get(game) if algo == "ppo" else None  # LSTM: unmeasured
+    values.update(copy.deepcopy(_GAME_RECIPES.get(game, {})))
     return values
 
 

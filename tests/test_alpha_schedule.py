@@ -18,12 +18,12 @@ HYPER = dict(TINY, anneal_timesteps=ANNEAL, alpha_start=0.8, alpha_end=0.4)
 
 def test_alpha_falls_to_its_floor_and_stays_there_across_a_resume(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
         trainer.learn(ROLLOUT * 2)
         alphas = trainer.members[0].venv.get_attr("alpha")
         # pushed at the last rollout's start, at ROLLOUT timesteps
         assert alphas == pytest.approx([linear_schedule_value(0.8, 0.4, ANNEAL, ROLLOUT)] * 2)
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 4)  # past the annealing's end
         assert trainer.members[0].venv.get_attr("alpha") == pytest.approx([0.4, 0.4])
     alphas = [alpha for _, alpha in logged(run, "selfplay/alpha")]
@@ -33,7 +33,7 @@ def test_alpha_falls_to_its_floor_and_stays_there_across_a_resume(tmp_path):
 
 
 def test_the_preset_anneals_from_one_to_zero():
-    values = preset("SumoAnts-v0")
+    values = preset("SumoHumans-v0")
     assert (values["alpha_start"], values["alpha_end"]) == (1.0, 0.0)
     callback = SelfPlayCallback("store")
     assert (callback.annealing.start, callback.annealing.end) == (1.0, 0.0)
@@ -56,10 +56,10 @@ def test_the_callback_checks_alpha():
 
 
 def test_the_zoo_entry_passes_a_non_paper_alpha_to_the_callback():
-    values = {**preset("SumoAnts-v0"), "alpha_start": 0.5, "alpha_end": 0.5}
-    callback = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)).split("SelfPlayCallback:")[1]
+    values = {**preset("SumoHumans-v0"), "alpha_start": 0.5, "alpha_end": 0.5}
+    callback = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", values)).split("SelfPlayCallback:")[1]
     assert "alpha_start: 0.5" in callback and "alpha_end: 0.5" in callback
-    plain = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0")))
+    plain = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0")))
     assert "alpha_" not in plain
 
 

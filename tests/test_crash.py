@@ -35,7 +35,7 @@ def _command(run: Path, *extra: str, timesteps: int = TIMESTEPS) -> list[str]:
         "-m",
         "sb3_selfplay.cli",
         "train",
-        "SumoAnts-v0",
+        "SumoHumans-v0",
         "--run-dir",
         str(run),
         "--timesteps",
@@ -116,12 +116,12 @@ def _check_store(run: Path) -> list[int]:
         load_snapshot(store.path("m0", version))  # raises for a partial file
     import gymnasium
 
-    env = gymnasium.make("sb3_selfplay/SumoAnts-v0")
+    env = gymnasium.make("sb3_selfplay/SumoHumans-v0")
     sampler = OpponentSampler(
         run / "store",
         observation_space=env.observation_space,
         action_space=env.action_space,
-        game="sumo-ants",
+        game="sumo-humans",
     )
     assert sampler.pool() == {"m0": versions}
     env.close()

@@ -45,9 +45,9 @@ def test_the_callback_passes_the_delay_and_needs_a_curriculum_for_it():
 
 def test_the_trained_level_stays_at_zero_through_the_delay_across_a_resume(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
         trainer.learn(ROLLOUT * 3)
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 6)  # past the delay and the rise
     levels = logged(run, "selfplay/randomization")
     # pushed at each rollout's start: at 0, 64 and 128 timesteps (the delay's end), then rising
@@ -79,12 +79,12 @@ def test_bad_delays_are_refused_before_anything_is_written(tmp_path, bad, messag
 
 
 def test_the_preset_has_no_delay_and_the_zoo_entry_writes_one_only_when_set():
-    assert preset("SumoAnts-v0")["curriculum_delay_timesteps"] == 0
+    assert preset("SumoHumans-v0")["curriculum_delay_timesteps"] == 0
     assert "curriculum_delay" not in "\n".join(
-        _zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0"))
+        _zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0"))
     )
-    values = {**preset("SumoAnts-v0"), "curriculum_delay_timesteps": 1_500_000}
-    callback = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)).split("SelfPlayCallback:")[1]
+    values = {**preset("SumoHumans-v0"), "curriculum_delay_timesteps": 1_500_000}
+    callback = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", values)).split("SelfPlayCallback:")[1]
     assert "        curriculum_delay_timesteps: 1500000" in callback.splitlines()
 
 
@@ -104,13 +104,13 @@ def test_the_cli_flag_sets_the_delay(tmp_path, capsys):
 def test_the_first_episodes_already_play_the_curriculum_level(tmp_path):
     """SB3 resets the envs before any callback runs; the trainer primes them first, so no
     episode of a run whose curriculum starts at 0 is played at the envs' default level 1."""
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=HYPER) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=HYPER) as trainer:
         trainer.learn(ROLLOUT)  # inside the delay: every episode at level 0
         venv = trainer.members[0].venv
         radius = venv.observation_space.shape[0] - 4  # Sumo's ring radius
         # the running variance starts at 1 with a weight of 1e-4 samples: what is left of it
         assert venv.obs_rms.var[radius] < 1e-4
-        assert venv.obs_rms.mean[radius] == pytest.approx(3.5, abs=1e-3)  # the middle ring
+        assert venv.obs_rms.mean[radius] == pytest.approx(2.5, abs=1e-3)  # humanoids' middle ring
 
 
 def test_prime_gives_plain_sb3_envs_the_schedules_values_before_the_first_reset():

@@ -104,7 +104,7 @@ def test_the_view_keeps_its_mix_when_a_callback_sets_the_store_later(tmp_path):
 
 def test_the_trainer_mixes_the_fixed_players_into_its_members_draws(tmp_path):
     hyper = {**TINY, "fixed_opponents": {"random": 1.0}}
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=hyper, max_steps=16) as t:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=hyper, max_steps=16) as t:
         t.learn(64 * 2)
         seen = set(t.members[0].callback.outcomes.opponents)
         kinds = {type(env.unwrapped.opponent) for env in t.members[0].venv.venv.envs}
@@ -117,11 +117,13 @@ def test_the_trainer_mixes_the_fixed_players_into_its_members_draws(tmp_path):
 def test_the_trainer_refuses_bad_shares_before_writing_anything(tmp_path):
     with pytest.raises(TrainerError, match="unknown opponent 'best'"):
         SelfPlayTrainer(
-            "SumoAnts-v0", tmp_path / "run", hyperparams={"fixed_opponents": {"best": 0.5}}
+            "SumoHumans-v0", tmp_path / "run", hyperparams={"fixed_opponents": {"best": 0.5}}
         )
     assert not (tmp_path / "run").exists()
 
 
-def test_the_default_is_the_papers_sampling():
-    assert preset("SumoAnts-v0")["fixed_opponents"] == {}
-    assert "fixed_opponents" not in zoo_config_text("ppo")
+def test_the_default_is_the_papers_sampling_but_in_sumo_ants():
+    assert preset("SumoHumans-v0")["fixed_opponents"] == {}
+    entries = zoo_config_text("ppo").split("\nsb3_selfplay/")
+    assert [e.split(":")[0] for e in entries if "fixed_opponents" in e] == ["SumoAnts-v0"]
+    assert preset("SumoAnts-v0")["fixed_opponents"] == {"zero": 0.25}

@@ -18,7 +18,7 @@ def _games(trainer):
 def test_game_kwargs_reach_every_env_and_survive_a_resume(tmp_path):
     shaping = {"approach_reward_weight": 0.5, "push_reward_weight": 2.0}
     hyper = {**TINY, "game_kwargs": shaping}
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=hyper) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=hyper) as trainer:
         assert [g.push_reward_weight for g in _games(trainer)] == [2.0, 2.0]
         assert [g.approach_reward_weight for g in _games(trainer)] == [0.5, 0.5]
         trainer.learn(64)
@@ -29,14 +29,15 @@ def test_game_kwargs_reach_every_env_and_survive_a_resume(tmp_path):
         assert rows, "the member logged nothing"
     recorded = json.loads((tmp_path / "run/run.json").read_text())["hyperparams"]
     assert recorded["game_kwargs"] == shaping
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", resume=True) as resumed:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", resume=True) as resumed:
         assert [g.push_reward_weight for g in _games(resumed)] == [2.0, 2.0]
 
 
-def test_default_game_kwargs_leave_the_paper_reward():
-    assert preset("SumoAnts-v0")["game_kwargs"] == {}
-    # the default rl-zoo3 entries carry no shaping term
-    assert "push_reward_weight" not in zoo_config_text("ppo")
+def test_default_game_kwargs_leave_the_paper_reward_but_in_sumo_ants():
+    assert preset("SumoHumans-v0")["game_kwargs"] == {}
+    # of the default rl-zoo3 entries only Sumo Ants' carries shaping terms (its own recipe)
+    entries = zoo_config_text("ppo").split("\nsb3_selfplay/")
+    assert [e.split(":")[0] for e in entries if "push_reward_weight" in e] == ["SumoAnts-v0"]
 
 
 @pytest.mark.parametrize(
@@ -63,7 +64,7 @@ def test_run_to_goal_refuses_sumo_weights(tmp_path):
 
 
 # ------------------------------------------------------------------------------ the CLI
-TRAIN = ["train", "SumoAnts-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"]
+TRAIN = ["train", "SumoHumans-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"]
 
 
 @pytest.mark.parametrize(

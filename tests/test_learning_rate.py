@@ -21,13 +21,13 @@ def _expected(step: int) -> float:
 
 def test_the_rate_decays_once_over_a_resumed_run(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
         trainer.learn(ROLLOUT * 3)
         model = trainer.members[0].model
         # the optimizer runs at the rate of the rollout just trained on
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(_expected(ROLLOUT * 3))
         first = logged(run, "train/learning_rate")
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 8)  # past the decay's end
         model = trainer.members[0].model
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
@@ -42,10 +42,10 @@ def test_the_rate_decays_once_over_a_resumed_run(tmp_path):
 
 
 def test_the_preset_keeps_a_constant_rate(tmp_path):
-    values = preset("SumoAnts-v0")
+    values = preset("SumoHumans-v0")
     assert values["learning_rate_final"] is None and values["learning_rate_timesteps"] is None
     hyper = {k: v for k, v in HYPER.items() if not k.startswith("learning_rate_")}
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=hyper, max_steps=16) as t:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=hyper, max_steps=16) as t:
         assert t.members[0].callback.learning_rate is None
         t.learn(ROLLOUT * 2)
     rates = logged(tmp_path / "run", "train/learning_rate")
@@ -53,7 +53,7 @@ def test_the_preset_keeps_a_constant_rate(tmp_path):
 
 
 def test_plain_sb3_learn_calls_decay_once(tmp_path):
-    env = gymnasium.make("sb3_selfplay/SumoAnts-v0", max_steps=16)
+    env = gymnasium.make("sb3_selfplay/SumoHumans-v0", max_steps=16)
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, learning_rate=1e-3)
     callback = SelfPlayCallback(
         str(tmp_path / "store"), learning_rate_final=1e-4, learning_rate_timesteps=DECAY
@@ -97,10 +97,10 @@ def test_the_callback_checks_its_arguments():
 def test_the_zoo_entry_passes_the_decay_to_the_callback():
     from sb3_selfplay.presets import _zoo_entry
 
-    values = {**preset("SumoAnts-v0"), "learning_rate_final": 3e-5, "learning_rate_timesteps": 9}
-    text = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", values))
+    values = {**preset("SumoHumans-v0"), "learning_rate_final": 3e-5, "learning_rate_timesteps": 9}
+    text = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", values))
     callback = text.split("SelfPlayCallback:")[1]
     assert "learning_rate_final: !!float 3e-05" in callback
     assert "learning_rate_timesteps: 9" in callback
-    plain = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0")))
+    plain = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0")))
     assert "learning_rate_final" not in plain

@@ -20,7 +20,7 @@ FIXED_WORLD = dict(TINY, curriculum_timesteps=ROLLOUT, curriculum_delay_timestep
 
 def _trained(tmp_path, name: str, **hyper) -> SelfPlayTrainer:
     trainer = SelfPlayTrainer(
-        "SumoAnts-v0", tmp_path / name, hyperparams={**FIXED_WORLD, **hyper}, max_steps=16
+        "SumoHumans-v0", tmp_path / name, hyperparams={**FIXED_WORLD, **hyper}, max_steps=16
     )
     trainer.learn(ROLLOUT * 2)
     return trainer
@@ -47,10 +47,10 @@ def test_a_feature_constant_so_far_jumps_to_the_clip_unless_floored(tmp_path):
 
 def test_the_epsilon_reaches_the_envs_and_the_snapshots_and_survives_a_resume(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=dict(TINY, norm_epsilon=0.01)) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=dict(TINY, norm_epsilon=0.01)) as trainer:
         trainer.learn(ROLLOUT)
         assert trainer.members[0].venv.epsilon == 0.01
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 2)
         assert trainer.members[0].venv.epsilon == 0.01
     store = SnapshotStore(run / "store")
@@ -66,10 +66,10 @@ def test_bad_epsilons_are_refused_before_anything_is_written(tmp_path, bad):
 
 
 def test_the_zoo_entry_passes_the_epsilon_to_vecnormalize_only_when_set():
-    plain = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0")))
+    plain = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0")))
     assert "epsilon" not in plain
-    values = {**preset("SumoAnts-v0"), "norm_epsilon": 0.01}
-    (line,) = [x for x in _zoo_entry("SumoAnts-v0", "ppo", values) if "normalize:" in x]
+    values = {**preset("SumoHumans-v0"), "norm_epsilon": 0.01}
+    (line,) = [x for x in _zoo_entry("SumoHumans-v0", "ppo", values) if "normalize:" in x]
     kwargs = eval(line.split(":", 1)[1].strip().strip('"'))  # as rl-zoo3 reads it
     assert kwargs == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "epsilon": 0.01}
 

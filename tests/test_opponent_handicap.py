@@ -97,13 +97,13 @@ def test_the_callback_needs_a_length_for_the_rise_and_adds_nothing_by_default():
 
 def test_the_scale_rises_to_one_over_the_curriculum_across_a_resume(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=HYPER, max_steps=16) as trainer:
         trainer.learn(ROLLOUT * 2)
         scales = trainer.members[0].venv.get_attr("opponent_mass_scale")
         # pushed at the last rollout's start, at ROLLOUT timesteps
         expected = linear_schedule_value(0.25, 1.0, CURRICULUM, ROLLOUT)
         assert scales == pytest.approx([expected] * 2)
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         trainer.learn(ROLLOUT * 4)  # past the curriculum's end
         assert trainer.members[0].venv.get_attr("opponent_mass_scale") == [1.0, 1.0]
     scales = [scale for _, scale in logged(run, "selfplay/opponent_mass")]
@@ -128,11 +128,11 @@ def test_bad_handicaps_are_refused_before_anything_is_written(tmp_path, bad, mes
 
 
 def test_the_preset_has_no_handicap_and_the_zoo_entry_writes_one_only_when_set():
-    assert preset("SumoAnts-v0")["opponent_mass_start"] == 1.0
-    plain = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0")))
+    assert preset("SumoHumans-v0")["opponent_mass_start"] == 1.0
+    plain = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0")))
     assert "opponent_mass" not in plain
-    values = {**preset("SumoAnts-v0"), "opponent_mass_start": 0.25}
-    callback = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)).split("SelfPlayCallback:")[1]
+    values = {**preset("SumoHumans-v0"), "opponent_mass_start": 0.25}
+    callback = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", values)).split("SelfPlayCallback:")[1]
     assert "opponent_mass_start: 0.25" in callback
 
 

@@ -95,7 +95,7 @@ def test_the_callback_refuses_a_schedule_it_cannot_follow(kwargs, message):
 
 
 def test_a_trained_run_meets_only_zero_then_only_snapshots(tmp_path):
-    with SelfPlayTrainer("SumoAnts-v0", tmp_path / "run", hyperparams=HYPER, max_steps=16) as run:
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=HYPER, max_steps=16) as run:
         run.learn(ROLLOUT * 3)
         outcomes = run.members[0].callback.outcomes
         # the first episodes too: the trainer primes the envs before SB3's first reset
@@ -132,17 +132,17 @@ def test_bad_schedules_are_refused_before_anything_is_written(tmp_path, bad, mes
 
 
 def test_the_zoo_entry_carries_the_schedule_only_when_set():
-    entry = "\n".join(_zoo_entry("SumoAnts-v0", "ppo", preset("SumoAnts-v0")))
+    entry = "\n".join(_zoo_entry("SumoHumans-v0", "ppo", preset("SumoHumans-v0")))
     assert "fixed_opponents_start" not in entry
     values = {
-        **preset("SumoAnts-v0"),
+        **preset("SumoHumans-v0"),
         "fixed_opponents": {"zero": 0.25},
         "fixed_opponents_start": {"zero": 1.0},
         "fixed_opponents_timesteps": 2_000_000,
         "fixed_opponents_delay_timesteps": 1_000_000,
     }
-    parsed = yaml.safe_load("\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)))
-    entry = parsed["sb3_selfplay/SumoAnts-v0"]
+    parsed = yaml.safe_load("\n".join(_zoo_entry("SumoHumans-v0", "ppo", values)))
+    entry = parsed["sb3_selfplay/SumoHumans-v0"]
     kwargs = entry["callback"][0]["sb3_selfplay.callbacks.SelfPlayCallback"]
     callback = SelfPlayCallback("store", **kwargs)  # what rl-zoo3 builds from the entry
     assert callback.opponent_mix is not None

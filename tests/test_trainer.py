@@ -103,7 +103,8 @@ def test_members_per_seat_when_seats_are_separate():
     with pytest.raises(TrainerError, match="seats must be one of"):
         member_specs("SumoAnts-v0", 1, seats="both")
     assert preset("RunToGoalAnts-v0")["seats"] == "separate"
-    assert preset("SumoAnts-v0")["seats"] == "shared"
+    assert preset("SumoAnts-v0")["seats"] == "separate"  # its own recipe
+    assert preset("SumoHumans-v0")["seats"] == "shared"
 
 
 def test_separate_seats_train_one_policy_per_seat_against_the_other(tmp_path):
@@ -126,7 +127,7 @@ def test_separate_seats_train_one_policy_per_seat_against_the_other(tmp_path):
 
 def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
     with SelfPlayTrainer(
-        "SumoAnts-v0", tmp_path / "run", pool=2, hyperparams=TINY, max_steps=16
+        "SumoHumans-v0", tmp_path / "run", pool=2, hyperparams=TINY, max_steps=16
     ) as trainer:
         trainer.learn(64 * 6)
         store = trainer.store
@@ -141,7 +142,7 @@ def test_symmetric_pool_draws_members_of_the_pool(tmp_path):
     assert {_VERSION.match(o).group(1) for o in set().union(*seen.values())} == {"m0", "m1"}
     for path in (tmp_path / "run" / "store").rglob("*.safetensors"):
         info = load_snapshot(path).info
-        assert info.game == "sumo-ants" and info.role is None  # seat "random": either seat
+        assert info.game == "sumo-humans" and info.role is None  # seat "random": either seat
 
 
 def test_asymmetric_roles_train_together_against_each_other(tmp_path):
@@ -169,11 +170,11 @@ def test_resume_continues_versions_alpha_and_logs(tmp_path):
     run = tmp_path / "run"
     anneal = 64 * 8
     hyper = {**TINY, "anneal_timesteps": anneal, "curriculum_timesteps": anneal}
-    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=hyper, max_steps=16) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=hyper, max_steps=16) as trainer:
         trainer.learn(64 * 3)
         versions = trainer.store.versions("m0")
         first_log = logged(run, "selfplay/alpha")
-    with SelfPlayTrainer("SumoAnts-v0", run, resume=True) as trainer:
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
         member = trainer.members[0]
         assert member.num_timesteps == 64 * 3
         assert trainer.hyperparams["anneal_timesteps"] == anneal  # the run's own settings
@@ -199,7 +200,7 @@ def test_bad_run_directories(tmp_path):
         SelfPlayTrainer("RunToGoalAnts-v0", run, resume=True)
     with pytest.raises(TrainerError, match="already holds a run"):
         SelfPlayTrainer("SumoAnts-v0", run)
-    state_file = run / "checkpoints" / "m0" / "state.json"
+    state_file = run / "checkpoints" / "agent0-0" / "state.json"  # Sumo Ants: a policy per seat
     state = json.loads(state_file.read_text())
     state["observation_shape"] = [395]
     state_file.write_text(json.dumps(state))

@@ -17,7 +17,7 @@ from postgres_server import postgres_server, why_unavailable
 from sb3_selfplay import tune
 from sb3_selfplay.cli import main
 
-ENV = "sb3_selfplay/SumoAnts-v0"
+ENV = "sb3_selfplay/SumoHumans-v0"  # shared seats: one policy per trial's run
 # every study here: 1 env, 20-step games, 2 evaluation games per panel player
 TINY = ["--n-envs", "1", "--games", "2", "--max-pool", "1", "--sampler-seed", "0"]
 
@@ -165,7 +165,7 @@ def test_two_trial_study_on_sqlite(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert status == 0
     study = optuna.load_study(
-        study_name="tune-SumoAnts-v0", storage=f"sqlite:///{run_dir / 'study.db'}"
+        study_name="tune-SumoHumans-v0", storage=f"sqlite:///{run_dir / 'study.db'}"
     )
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
     for trial in study.trials:

@@ -357,8 +357,10 @@ def test_a_zoo_entry_with_a_delay_a_floor_and_an_opponent_mix_trains_with_them(
         **preset(ENV),
         "norm_epsilon": 0.01,
         "curriculum_delay_timesteps": 1000,
+        "fixed_opponents": {},
         "fixed_opponents_start": {"zero": 1.0},
         "fixed_opponents_timesteps": 1000,
+        "fixed_opponents_delay_timesteps": 0,
     }
     conf = tmp_path / "floor.yml"
     conf.write_text("\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)) + "\n")

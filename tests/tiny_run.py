@@ -21,9 +21,9 @@ __all__ = ["ROLLOUT", "TINY", "TINY_TRAIN_ARGS", "assert_refused_before_run_json
 ROLLOUT = 64
 #: hyperparameters of a tiny run: n_envs 2 x n_steps 32, one epoch over one batch
 TINY: dict[str, Any] = dict(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)
-#: ``sb3-selfplay train SumoAnts-v0`` for 64 timesteps; add ``--run-dir`` and the flags under test
+#: ``sb3-selfplay train SumoHumans-v0`` for 64 timesteps; add ``--run-dir`` and the flags under test
 TINY_TRAIN_ARGS = [
-    *("train", "SumoAnts-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"),
+    *("train", "SumoHumans-v0", "--timesteps", "64", "--n-envs", "1", "--n-steps", "32"),
     *("--batch-size", "32", "--max-steps", "20", "--eval-games", "2", "--no-progress-bar"),
 ]
 
@@ -48,5 +48,5 @@ def assert_refused_before_run_json(run: Path, hyperparams: dict[str, Any], messa
     :param message: a regular expression the error must match
     """
     with pytest.raises(TrainerError, match=message):
-        SelfPlayTrainer("SumoAnts-v0", run, hyperparams=hyperparams)
+        SelfPlayTrainer("SumoHumans-v0", run, hyperparams=hyperparams)
     assert not (run / "run.json").exists()

@@ -16,10 +16,15 @@ sb3_selfplay/SumoAnts-v0:
   n_envs: 4
   n_timesteps: !!float 2e7
   policy: 'MlpPolicy'
-  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0, epsilon=0.01)"
   env_kwargs:
     delta: 0.0
     seat: random
+    gap_cost_weight: 1.0
+    push_reward_weight: 3.0
+    reset_noise_floor: 1.0
+    healthy_reward: 4.0
+    fixed_opponents: {"zero": 0.25}
   n_steps: 1024
   batch_size: 512
   n_epochs: 6
@@ -34,8 +39,16 @@ sb3_selfplay/SumoAnts-v0:
   callback:
     - sb3_selfplay.callbacks.SelfPlayCallback:
         anneal_timesteps: 3000000
-        curriculum_timesteps: 3000000
+        curriculum_timesteps: 2000000
         snapshot_every: 1
+        curriculum_delay_timesteps: 1000000
+        alpha_start: 0.5
+        alpha_end: 0.5
+        opponent_mass_start: 0.25
+        fixed_opponents_start: {"zero": 1.0}
+        fixed_opponents_end: {"zero": 0.25}
+        fixed_opponents_timesteps: 1000000
+        fixed_opponents_delay_timesteps: 1000000
 
 sb3_selfplay/SumoHumans-v0:
   n_envs: 4
