@@ -2,9 +2,11 @@
 
 The learner plays frozen snapshots of its past selves (drawn with ``delta`` at every reset),
 seated at random so every snapshot can play either seat; the exploration reward is annealed
-from 1 to 0 while the world's randomization rises. The hyperparameters are the project's preset
-(``sb3_selfplay/presets.py``). Before and after training it measures, on copies kept apart from
-the training store:
+from 1 to 0 while the world's randomization rises: the paper's method, with the PPO settings of
+the project's preset (``sb3_selfplay/presets.py``). Sumo Ants' preset also has its own recipe (a
+policy per seat, an opponent curriculum, shaping terms; docs/hyperparameters.md), which
+``sb3-selfplay train SumoAnts-v0`` uses and this loop leaves out. Before and after training it
+measures, on copies kept apart from the training store:
 
 * the exploration (dense) reward per episode against a motionless ant, with a 95% interval:
   what a few minutes of training can move;
@@ -104,7 +106,7 @@ def main() -> None:
     selfplay = SelfPlayCallback(
         str(snapshots),
         anneal_timesteps=phase,
-        curriculum_timesteps=int(recipe["curriculum_timesteps"]),
+        curriculum_timesteps=phase,
         delta=recipe["delta"],
     )
 
