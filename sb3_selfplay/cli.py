@@ -794,7 +794,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--norm-epsilon",
         type=_positive_float,
         default=None,
-        help="VecNormalize's epsilon, a floor under each feature's variance (default 1e-8, SB3's)",
+        help="VecNormalize's epsilon, a floor under each feature's variance "
+        "(the preset's: SB3's 1e-8; Sumo Ants 0.01)",
     )
     preset_group.add_argument(
         "--gamma", type=_discount, default=None, help="discount in (0, 1] (paper: 0.995)"
@@ -839,21 +840,21 @@ def build_parser() -> argparse.ArgumentParser:
         type=_non_negative_int,
         default=None,
         help="hold world randomization at 0 this many timesteps before it rises over "
-        "--curriculum-timesteps (default 0: it rises from the start)",
+        "--curriculum-timesteps (the preset's: 0, it rises from the start; Sumo Ants 1M)",
     )
     preset_group.add_argument(
         "--opponent-mass-start",
         type=_positive_fraction,
         default=None,
         help="scale in (0, 1] of the opponent's masses at the start, rising to 1 over "
-        "--curriculum-timesteps (a handicap; default 1: none)",
+        "--curriculum-timesteps (a handicap; the preset's: 1, none; Sumo Ants 0.25)",
     )
     preset_group.add_argument(
         "--seats",
         choices=("shared", "separate"),
         default=None,
         help="symmetric games: one policy for both seats (shared) or one per seat (separate; "
-        "the preset's choice for Run to Goal)",
+        "the preset's choice for Run to Goal and Sumo Ants)",
     )
     preset_group.add_argument(
         "--game-kwargs",
@@ -869,7 +870,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="JSON",
         help="built-in players mixed into the opponent draw, name -> share of episodes, e.g. "
-        "'{\"zero\": 0.1}' (default none: the paper's sampling of the history)",
+        "'{\"zero\": 0.1}' (the preset's: none, the paper's sampling of the history; Sumo "
+        "Ants '{\"zero\": 0.25}')",
     )
     preset_group.add_argument(
         "--fixed-opponents-start",
@@ -878,7 +880,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSON",
         help="an opponent curriculum: the mix of built-in players at the start, e.g. "
         "'{\"zero\": 1.0}', moving to --fixed-opponents over --fixed-opponents-timesteps "
-        "(default none: --fixed-opponents from the start)",
+        "(the preset's: none, --fixed-opponents from the start; Sumo Ants '{\"zero\": 1}')",
     )
     preset_group.add_argument(
         "--fixed-opponents-timesteps",
@@ -890,7 +892,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fixed-opponents-delay-timesteps",
         type=_non_negative_int,
         default=None,
-        help="timesteps the mix holds at --fixed-opponents-start before it moves (default 0)",
+        help="timesteps the mix holds at --fixed-opponents-start before it moves (Sumo Ants: 1M)",
     )
     preset_group.add_argument(
         "--snapshot-every",

@@ -47,7 +47,9 @@ def test_a_feature_constant_so_far_jumps_to_the_clip_unless_floored(tmp_path):
 
 def test_the_epsilon_reaches_the_envs_and_the_snapshots_and_survives_a_resume(tmp_path):
     run = tmp_path / "run"
-    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=dict(TINY, norm_epsilon=0.01)) as trainer:
+    with SelfPlayTrainer(
+        "SumoHumans-v0", run, hyperparams=dict(TINY, norm_epsilon=0.01)
+    ) as trainer:
         trainer.learn(ROLLOUT)
         assert trainer.members[0].venv.epsilon == 0.01
     with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
