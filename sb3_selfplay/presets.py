@@ -118,9 +118,9 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: at 0.5, an opponent curriculum: every episode against a lightened ``zero`` for 1M timesteps
 #: per policy, then 25%, the opponent's mass 0.25 -> 1 and the randomization held at 0 for 1M
 #: then 0 -> 1 over 2M, a floor under the normalization, and shaping terms that pay for
-#: closing in, pushing, standing and the reset noise in the fixed world) ended its hour at 25%
-#: against ``zero`` (35% at its best checkpoint) and 38% against ``random``; both targets
-#: (60%, 70%) are missed.
+#: closing in, pushing, standing and the reset noise in the fixed world) ended its hour at
+#: 8-25% against ``zero`` (mean 17%) and 28-38% against ``random`` (mean 32%) over three seeds;
+#: both targets (60%, 70%) are missed.
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "sumo-ants": {
         "seats": "separate",
@@ -260,10 +260,10 @@ _ZOO_HEADER = """\
 # SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
 # -optimize trial its own) and points the envs at that store. Symmetric games
 # train with seat "random" so each snapshot can play either seat (rl-zoo3 trains one model, so
-# Run to Goal plays both seats here; `sb3-selfplay train` trains one policy per seat, the
-# preset's `seats: separate`). An asymmetric id trains one
-# role; its snapshots never play the other role, so it faces the initial opponent unless
-# opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
+# Run to Goal and Sumo Ants play both seats here; `sb3-selfplay train` trains one policy per
+# seat, the preset's `seats: separate`). An asymmetric id trains one role; its snapshots
+# never play the other role, so it faces the initial opponent unless opponent_dir names a
+# store of the other role (`sb3-selfplay train` trains both roles).
 # docs/hyperparameters.md compares every value with the paper's.
 """
 

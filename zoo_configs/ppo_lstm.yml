@@ -6,10 +6,10 @@
 # SelfPlayCallback snapshots every rollout into <log folder>/snapshots (each run and each
 # -optimize trial its own) and points the envs at that store. Symmetric games
 # train with seat "random" so each snapshot can play either seat (rl-zoo3 trains one model, so
-# Run to Goal plays both seats here; `sb3-selfplay train` trains one policy per seat, the
-# preset's `seats: separate`). An asymmetric id trains one
-# role; its snapshots never play the other role, so it faces the initial opponent unless
-# opponent_dir names a store of the other role (`sb3-selfplay train` trains both roles).
+# Run to Goal and Sumo Ants play both seats here; `sb3-selfplay train` trains one policy per
+# seat, the preset's `seats: separate`). An asymmetric id trains one role; its snapshots
+# never play the other role, so it faces the initial opponent unless opponent_dir names a
+# store of the other role (`sb3-selfplay train` trains both roles).
 # docs/hyperparameters.md compares every value with the paper's.
 
 sb3_selfplay/SumoAnts-v0:
