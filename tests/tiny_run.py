@@ -3,6 +3,10 @@
 A run of :data:`TINY` takes one 64-timestep rollout per update (2 envs x 32 steps), so a test
 can place a schedule's end a few rollouts in and see it reached; :data:`TINY_TRAIN_ARGS` is the
 same idea for ``sb3-selfplay train`` (one env, two rollouts, two evaluation games).
+
+The runs are of Sumo Humans: a symmetric game whose preset is the common recipe (one shared
+policy ``m0``, α 1 -> 0, no schedules), so a test sees only the flags it sets. Sumo Ants has
+its own recipe (``presets._GAME_RECIPES``), tested in ``test_sumo_ants_recipe.py``.
 """
 
 from __future__ import annotations
