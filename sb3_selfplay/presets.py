@@ -85,6 +85,9 @@ _COMMON: dict[str, Any] = {
     "fixed_opponents_start": None,
     "fixed_opponents_timesteps": None,
     "fixed_opponents_delay_timesteps": 0,
+    # who plays the two seats of a symmetric game: "shared" (one policy, a random seat every
+    # episode) or "separate" (one policy per seat); per game in _GAME_RECIPES
+    "seats": "shared",
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},
@@ -99,29 +102,31 @@ _ANNEAL_TIMESTEPS = 3_000_000
 _ANNEAL_FACTOR = {"kick-and-defend": 2}
 #: delta of opponent sampling: the paper found 0 best for ants, 0.5 for humanoids (Tables 1-2)
 _DELTA = {"ant": 0.0, "humanoid": 0.5}
-#: who plays the two seats of a symmetric game: "shared" (one policy, a random seat every
-#: episode) or "separate" (one policy per seat, as the paper's released Run to Goal agents).
-#: Measured (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its
-#: goal several times faster per sample than one drawing its seat, which must learn both
-#: directions. Sumo's seats are alike (the ring is round), and its released agent is one file.
-_SEATS = {"run-to-goal-ants": "separate", "run-to-goal-humans": "separate"}
 #: KL bound of an update (SB3's ``target_kl``) where one was measured to help. Measured
 #: (docs/benchmarks.md, fifth round): without it Run to Goal Ants' updates reached approx_kl
 #: 0.1-0.27 and a clip fraction of 0.5-0.6 once alpha had fallen; with 0.03 the hour ended at
 #: 75% against zero (68% without) and was as good or better at 6 of its 7 later checkpoints.
 #: Other games, and the LSTM, are unmeasured and keep every epoch.
 _TARGET_KL = {"run-to-goal-ants": 0.03}
-#: Sumo Ants' own recipe (not the paper's), over the keys above, for both algorithms. Measured
-#: with the MLP (docs/benchmarks.md, tenth to eighteenth rounds): with the paper's recipe
-#: (one shared policy, alpha 1 -> 0, the paper's dense reward) every Sumo Ants hour stayed
-#: at 5-8% against ``zero`` and 7-20% against ``random``. This one (a policy per seat, alpha held
-#: at 0.5, an opponent curriculum: every episode against a lightened ``zero`` for 1M timesteps
-#: per policy, then 25%, the opponent's mass 0.25 -> 1 and the randomization held at 0 for 1M
-#: then 0 -> 1 over 2M, a floor under the normalization, and shaping terms that pay for
-#: closing in, pushing, standing and the reset noise in the fixed world) ended its hour at
-#: 8-25% against ``zero`` (mean 17%) and 28-38% against ``random`` (mean 32%) over three seeds;
-#: both targets (60%, 70%) are missed.
+#: Each game's own keys over the ones above, for both algorithms; every other game keeps them.
+#:
+#: Run to Goal plays a policy per seat, as the paper's released Run to Goal agents. Measured
+#: (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its goal several
+#: times faster per sample than one drawing its seat, which must learn both directions. Sumo
+#: Humans' seats are alike (the ring is round), and its released agent is one file.
+#:
+#: Sumo Ants' own recipe (not the paper's). Measured with the MLP (docs/benchmarks.md, tenth to
+#: eighteenth rounds): with the paper's recipe (one shared policy, alpha 1 -> 0, the paper's
+#: dense reward) every Sumo Ants hour stayed at 5-8% against ``zero`` and 7-20% against
+#: ``random``. This one (a policy per seat, alpha held at 0.5, an opponent curriculum: every
+#: episode against a lightened ``zero`` for 1M timesteps per policy, then 25%, the opponent's
+#: mass 0.25 -> 1 and the randomization held at 0 for 1M then 0 -> 1 over 2M, a floor under
+#: the normalization, and shaping terms that pay for closing in, pushing, standing and the
+#: reset noise in the fixed world) ended its hour at 8-25% against ``zero`` (mean 17%) and
+#: 28-38% against ``random`` (mean 32%) over three seeds; both targets (60%, 70%) are missed.
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
+    "run-to-goal-ants": {"seats": "separate"},
+    "run-to-goal-humans": {"seats": "separate"},
     "sumo-ants": {
         "seats": "separate",
         "alpha_start": 0.5,
@@ -191,7 +196,6 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     anneal = _ANNEAL_TIMESTEPS * _ANNEAL_FACTOR.get(game, 1)
     values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
-    values["seats"] = _SEATS.get(game, "shared")
     values["target_kl"] = _TARGET_KL.get(game) if algo == "ppo" else None  # LSTM: unmeasured
     values.update(copy.deepcopy(_GAME_RECIPES.get(game, {})))
     return values

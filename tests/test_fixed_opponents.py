@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
-from tiny_run import TINY
+from tiny_run import TINY, zoo_entries_setting
 
 from sb3_selfplay.opponents import FrozenPolicy, RandomOpponent, ZeroOpponent
-from sb3_selfplay.presets import preset, zoo_config_text
+from sb3_selfplay.presets import preset
 from sb3_selfplay.sampling import OpponentSampler
 from sb3_selfplay.store import SnapshotStore
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
@@ -124,6 +124,5 @@ def test_the_trainer_refuses_bad_shares_before_writing_anything(tmp_path):
 
 def test_the_default_is_the_papers_sampling_but_in_sumo_ants():
     assert preset("SumoHumans-v0")["fixed_opponents"] == {}
-    entries = zoo_config_text("ppo").split("\nsb3_selfplay/")
-    assert [e.split(":")[0] for e in entries if "fixed_opponents" in e] == ["SumoAnts-v0"]
+    assert zoo_entries_setting("fixed_opponents") == ["SumoAnts-v0"]
     assert preset("SumoAnts-v0")["fixed_opponents"] == {"zero": 0.25}

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
-from tiny_run import TINY, assert_refused_before_run_json
+from tiny_run import TINY, assert_refused_before_run_json, zoo_entries_setting
 
-from sb3_selfplay.presets import preset, zoo_config_text
+from sb3_selfplay.presets import preset
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
 
 
@@ -36,8 +36,7 @@ def test_game_kwargs_reach_every_env_and_survive_a_resume(tmp_path):
 def test_default_game_kwargs_leave_the_paper_reward_but_in_sumo_ants():
     assert preset("SumoHumans-v0")["game_kwargs"] == {}
     # of the default rl-zoo3 entries only Sumo Ants' carries shaping terms (its own recipe)
-    entries = zoo_config_text("ppo").split("\nsb3_selfplay/")
-    assert [e.split(":")[0] for e in entries if "push_reward_weight" in e] == ["SumoAnts-v0"]
+    assert zoo_entries_setting("push_reward_weight") == ["SumoAnts-v0"]
 
 
 @pytest.mark.parametrize(

@@ -17,9 +17,17 @@ from typing import Any
 
 import pytest
 
+from sb3_selfplay.presets import zoo_config_text
 from sb3_selfplay.trainer import SelfPlayTrainer, TrainerError
 
-__all__ = ["ROLLOUT", "TINY", "TINY_TRAIN_ARGS", "assert_refused_before_run_json", "logged"]
+__all__ = [
+    "ROLLOUT",
+    "TINY",
+    "TINY_TRAIN_ARGS",
+    "assert_refused_before_run_json",
+    "logged",
+    "zoo_entries_setting",
+]
 
 #: timesteps of one rollout of :data:`TINY`
 ROLLOUT = 64
@@ -54,3 +62,13 @@ def assert_refused_before_run_json(run: Path, hyperparams: dict[str, Any], messa
     with pytest.raises(TrainerError, match=message):
         SelfPlayTrainer("SumoHumans-v0", run, hyperparams=hyperparams)
     assert not (run / "run.json").exists()
+
+
+def zoo_entries_setting(key: str, algo: str = "ppo") -> list[str]:
+    """The env ids (without the namespace) of the rl-zoo3 file's entries that set ``key``.
+
+    :param key: a hyperparameter's name as the file writes it, e.g. ``"fixed_opponents"``
+    :param algo: the algorithm whose file is read
+    """
+    entries = zoo_config_text(algo).split("\nsb3_selfplay/")
+    return [entry.split(":")[0] for entry in entries if key in entry]
