@@ -65,6 +65,9 @@ class SumoGame(TwoPlayerGame):
         out of ``info``).
     :param push_reward_weight: weight of ``reward_push``, the speed of the opponent's centre
         of mass away from the ring's centre (m/s); default 0 (left out of ``info``).
+    :param center_reward_weight: weight of ``reward_center``, minus the torso's distance from
+        the ring's centre (m); default 1, the paper's (at 0 the term is paid as 0 and stays in
+        ``info``).
     :param gap_cost_weight: weight of ``reward_gap``, minus the distance between the two
         centres of mass (m), as Run to Goal's ``-|x - g|``; default 0 (left out of ``info``).
     :param start_distance: distance between the two torsos at the start (m), on the ring's
@@ -95,10 +98,15 @@ class SumoGame(TwoPlayerGame):
     The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
     paper's ``-||xy||`` pays for staying central (measured: with it PPO closed in on a
     motionless ant within 300k steps; in self-play with ``reward_approach`` alone it had not
-    after 2M; ``benchmarks/sumo_probe.py``, docs/benchmarks.md). The two others are speeds, so
-    over an episode each sums to a difference of potentials (the start gap minus the end gap,
-    the opponent's end radius minus its start radius, over ``dt``): shaping of that form leaves
-    the game's best policy unchanged (Ng et al., 1999) and pays nothing for drawing a game out.
+    after 2M; ``benchmarks/sumo_probe.py``, docs/benchmarks.md). Against the paper's
+    ``reward_center`` it pulls only where its weight is the larger: an agent beside an opponent
+    standing ``d`` from the centre pays about ``center_reward_weight * d``, one at the centre
+    ``gap_cost_weight * d``, so with both at 1 closing in on an opponent off the centre pays
+    about nothing; ``center_reward_weight`` below 1 lets the gap term pull.
+    The two others are speeds, so over an episode each sums to a difference of potentials (the
+    start gap minus the end gap, the opponent's end radius minus its start radius, over
+    ``dt``): shaping of that form leaves the game's best policy unchanged (Ng et al., 1999) and
+    pays nothing for drawing a game out.
     """
 
     tracks_contacts = True
@@ -113,6 +121,7 @@ class SumoGame(TwoPlayerGame):
         iterations: int = 1000,
         approach_reward_weight: float = 0.0,
         push_reward_weight: float = 0.0,
+        center_reward_weight: float = 1.0,
         gap_cost_weight: float = 0.0,
         start_distance: float | None = None,
         practice_share: float = 0.0,
@@ -135,6 +144,7 @@ class SumoGame(TwoPlayerGame):
         self.approach_reward_weight = non_negative(approach_reward_weight, "approach_reward_weight")
         self.push_reward_weight = non_negative(push_reward_weight, "push_reward_weight")
         self.gap_cost_weight = non_negative(gap_cost_weight, "gap_cost_weight")
+        self.center_reward_weight = non_negative(center_reward_weight, "center_reward_weight")
         if start_distance is not None:
             start_distance = _start_distance(
                 start_distance,
@@ -264,7 +274,9 @@ class SumoGame(TwoPlayerGame):
         # standing is judged above the ring's surface, as in the released code
         height = self.agents[seat].torso_z(self.data) - self.RING_HEIGHT
         terms["reward_survive"] = self.survive_reward(height)
-        terms["reward_center"] = -self.agents[seat].torso_radius(self.data)
+        terms["reward_center"] = -self.center_reward_weight * self.agents[seat].torso_radius(
+            self.data
+        )
         if self.approach_reward_weight or self.push_reward_weight or self.gap_cost_weight:
             me, other = self.agents[seat], self.agents[1 - seat]
             my_xy, other_xy = me.com(self.data)[:2], other.com(self.data)[:2]

@@ -91,8 +91,27 @@ def test_pushing_the_opponent_outward_pays_the_pusher_only():
 
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
 @pytest.mark.parametrize(
-    "kwarg", ["approach_reward_weight", "push_reward_weight", "gap_cost_weight"]
+    "kwarg",
+    ["approach_reward_weight", "push_reward_weight", "gap_cost_weight", "center_reward_weight"],
 )
 def test_bad_shaping_weights_are_refused_by_name(kwarg, value):
     with pytest.raises(ValueError, match=kwarg):
         make_game("sumo-ants", parallel=False, **{kwarg: value})
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.5])
+def test_center_reward_weight_scales_the_papers_centre_term(weight):
+    paper = make_game("sumo-ants", parallel=False)
+    weighted = make_game("sumo-ants", parallel=False, center_reward_weight=weight)
+    rng = np.random.default_rng(5)
+    paper.reset(seed=5)
+    weighted.reset(seed=5)
+    for _ in range(30):
+        actions = _random_actions(paper, rng)
+        *_, paper_infos = paper.step(actions)
+        *_, weighted_infos = weighted.step(actions)
+        for ours, theirs in zip(weighted_infos, paper_infos, strict=True):
+            assert theirs["reward_center"] < 0  # the ants start off the centre
+            assert ours["reward_center"] == pytest.approx(weight * theirs["reward_center"])
+            dense_gap = theirs["reward_dense"] - ours["reward_dense"]
+            assert dense_gap == pytest.approx((1 - weight) * theirs["reward_center"])
