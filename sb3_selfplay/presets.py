@@ -112,8 +112,9 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #:
 #: Run to Goal plays a policy per seat, as the paper's released Run to Goal agents. Measured
 #: (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its goal several
-#: times faster per sample than one drawing its seat, which must learn both directions. Sumo
-#: Humans' seats are alike (the ring is round), and its released agent is one file.
+#: times faster per sample than one drawing its seat, which must learn both directions. Sumo's
+#: seats are alike (the ring is round) and each released Sumo agent is one file for both seats,
+#: so Sumo Humans shares one policy; Sumo Ants' own recipe (below) plays one per seat.
 #:
 #: Sumo Ants' own recipe (not the paper's). Measured with the MLP (docs/benchmarks.md, tenth to
 #: eighteenth rounds): with the paper's recipe (one shared policy, alpha 1 -> 0, the paper's
