@@ -64,15 +64,22 @@ def main() -> None:
                 t, v = series(rows, key)
                 if not t:  # a run without that schedule
                     continue
-                other.plot([x / 1e6 for x in t], v, styles[index % 4], color="grey", alpha=0.6)
-                other.annotate(f"{key.split('/')[-1]} ({label})", (t[-1] / 1e6, v[-1]), fontsize=7)
+                name = f"{key.split('/')[-1]} ({label})"
+                other.plot(
+                    [x / 1e6 for x in t], v, styles[index % 4], color="grey", alpha=0.6, label=name
+                )
     ax.set_xlabel("timesteps per policy (M)")
     ax.set_ylabel(args.key)
     ax.set_ylim(-0.02, 1.02)
     if other is not None:
         other.set_ylabel("schedules (grey)")
         other.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8, loc="upper left")
+    # one legend for both axes: the schedules' names would overlap as labels at the lines' ends
+    handles, names = ax.get_legend_handles_labels()
+    if other is not None:
+        more = other.get_legend_handles_labels()
+        handles, names = handles + more[0], names + more[1]
+    ax.legend(handles, names, fontsize=8, loc="upper left")
     ax.grid(alpha=0.3)
     ax.set_title(args.title)
     fig.tight_layout()
