@@ -153,9 +153,7 @@ SEATS = ("shared", "separate")
 
 #: every key :func:`preset` returns
 PRESET_KEYS = tuple(
-    sorted(
-        {*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps", "seats"}
-    )
+    sorted({*_COMMON, *_BY_ALGO["ppo"], "delta", "anneal_timesteps", "curriculum_timesteps"})
 )
 
 #: the paper's values, for the table in docs/hyperparameters.md
