@@ -39,6 +39,45 @@ def preset_ppo(
     return PPO("MlpPolicy", venv, seed=seed, **algo_kwargs(values, "ppo"))
 
 
+def sac_learner(
+    make_env: Callable[[], Any],
+    n_envs: int = 1,
+    seed: int = 0,
+    epsilon: float = 1e-8,
+    gamma: float = 0.99,
+    gradient_steps: int = 1,
+) -> Any:
+    """SB3's SAC with rl-zoo3's MuJoCo settings (2 x 256, batch 256, lr 3e-4, 10k random
+    steps first), normalized as :func:`preset_ppo` is: an off-policy learner to set beside PPO.
+
+    :param make_env: builds one env
+    :param n_envs: envs in one process; each collection step takes one step of every env
+    :param seed: the model's seed
+    :param epsilon: ``VecNormalize``'s epsilon
+    :param gamma: the discount
+    :param gradient_steps: gradient steps after each collection step (SB3's ``gradient_steps``)
+    """
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(
+        DummyVecEnv([make_env] * n_envs),
+        norm_obs=True,
+        norm_reward=True,
+        clip_obs=10.0,
+        gamma=gamma,
+        epsilon=epsilon,
+    )
+    return SAC(
+        "MlpPolicy",
+        venv,
+        seed=seed,
+        gamma=gamma,
+        learning_starts=10_000,
+        gradient_steps=gradient_steps,
+    )
+
+
 class EpisodeProgress(BaseCallback):
     """Every ``every`` timesteps, prints one line about the last ``window`` finished episodes.
 

@@ -48,6 +48,11 @@ ant's torso sinks, with its height ``h`` clipped to [0.8, 0.95] m: between the f
 little above where a motionless ant's torso rests (0.872 m), so the drop at the start pays
 next to nothing and a win by a fall pays in full. Potential-based, as the game's speed terms.
 
+``--algo sac`` trains SB3's SAC instead (rl-zoo3's MuJoCo settings: 2 x 256, batch 256, one
+gradient step per collection step of ``--n-envs`` envs, 10k random steps first), normalized as
+PPO is: is an off-policy learner's sample efficiency worth its cost per sample here?
+``--width`` sets PPO's hidden units (the preset: the paper's 128).
+
     python benchmarks/sumo_probe.py --gap-weight 1 --timesteps 1200000
     python benchmarks/sumo_probe.py --game-kwargs '{"approach_reward_weight": 1}'
     python benchmarks/sumo_probe.py --alpha 0.5 --gap-weight 1 --topple-weight 20 \
@@ -62,7 +67,7 @@ import json
 import gymnasium
 import numpy as np
 import torch
-from _probe import EpisodeProgress, preset_ppo
+from _probe import EpisodeProgress, preset_ppo, sac_learner
 from sb3_selfplay.envs.bodies import AgentIndex
 from stable_baselines3.common.callbacks import CallbackList
 
@@ -255,12 +260,25 @@ def main() -> None:
         default=None,
         help="SB3's target_kl: an update's epochs stop once the KL passes 1.5 x this",
     )
+    parser.add_argument(
+        "--algo",
+        default="ppo",
+        choices=("ppo", "sac"),
+        help="the learner: the preset's PPO or SB3's SAC (rl-zoo3's MuJoCo settings)",
+    )
+    parser.add_argument("--width", type=int, default=None, help="PPO's hidden units per layer")
+    parser.add_argument("--n-envs", type=int, default=1, help="SAC's envs in one process")
+    parser.add_argument(
+        "--gradient-steps", type=int, default=1, help="SAC's gradient steps per collection step"
+    )
     parser.add_argument("--timesteps", type=int, default=1_200_000)
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     values = preset("SumoAnts-v0")
     values["target_kl"] = args.target_kl
+    if args.width is not None:
+        values["width"] = args.width
     game_kwargs = json.loads(args.game_kwargs)
 
     def make() -> gymnasium.Env:
@@ -282,7 +300,16 @@ def main() -> None:
         )
 
     final = args.opponent_mass if args.opponent_mass_final is None else args.opponent_mass_final
-    model = preset_ppo(make, values, seed=args.seed, epsilon=args.norm_epsilon)
+    if args.algo == "sac":
+        model = sac_learner(
+            make,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            epsilon=args.norm_epsilon,
+            gradient_steps=args.gradient_steps,
+        )
+    else:
+        model = preset_ppo(make, values, seed=args.seed, epsilon=args.norm_epsilon)
     # the library's handicap: each view lightens whichever seat its opponent takes, from the
     # next reset on (SelfPlayEnv.set_opponent_mass_scale, pushed at each rollout's start)
     scaled = (args.opponent_mass, final) != (1.0, 1.0)
@@ -311,6 +338,11 @@ def main() -> None:
         f"{'' if curriculum is None else f' after {args.randomization_delay}'}"
         f", vs {args.opponent}, normalization epsilon {args.norm_epsilon:g}"
         f", target_kl {args.target_kl}"
+        + (
+            f", SAC on {args.n_envs} envs, {args.gradient_steps} gradient steps a step"
+            if args.algo == "sac"
+            else f", PPO width {values['width']}"
+        )
     )
     callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]
     model.learn(args.timesteps, callback=CallbackList(callbacks))
