@@ -11,6 +11,30 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 
+def normalized_envs(
+    make_env: Callable[[], Any], n_envs: int, gamma: float, epsilon: float = 1e-8
+) -> Any:
+    """``n_envs`` envs in one process behind ``VecNormalize`` (observations and rewards, clipped
+    at 10), as the trainer normalizes them: every probe learner's vec env.
+
+    :param make_env: builds one env
+    :param n_envs: how many envs
+    :param gamma: the discount the reward normalization's returns use
+    :param epsilon: ``VecNormalize``'s epsilon, added to every feature's variance (SB3's
+        default 1e-8)
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    return VecNormalize(
+        DummyVecEnv([make_env] * n_envs),
+        norm_obs=True,
+        norm_reward=True,
+        clip_obs=10.0,
+        gamma=gamma,
+        epsilon=epsilon,
+    )
+
+
 def preset_ppo(
     make_env: Callable[[], Any], values: dict[str, Any], seed: int = 0, epsilon: float = 1e-8
 ) -> Any:
@@ -24,18 +48,10 @@ def preset_ppo(
         default 1e-8)
     """
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from sb3_selfplay.presets import algo_kwargs
 
-    venv = VecNormalize(
-        DummyVecEnv([make_env] * int(values["n_envs"])),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=values["gamma"],
-        epsilon=epsilon,
-    )
+    venv = normalized_envs(make_env, int(values["n_envs"]), values["gamma"], epsilon)
     return PPO("MlpPolicy", venv, seed=seed, **algo_kwargs(values, "ppo"))
 
 
@@ -58,16 +74,8 @@ def sac_learner(
     :param gradient_steps: gradient steps after each collection step (SB3's ``gradient_steps``)
     """
     from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    venv = VecNormalize(
-        DummyVecEnv([make_env] * n_envs),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=gamma,
-        epsilon=epsilon,
-    )
+    venv = normalized_envs(make_env, n_envs, gamma, epsilon)
     return SAC(
         "MlpPolicy",
         venv,
