@@ -14,8 +14,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 def normalized_envs(
     make_env: Callable[[], Any], n_envs: int, gamma: float, epsilon: float = 1e-8
 ) -> Any:
-    """``n_envs`` envs in one process behind ``VecNormalize`` (observations and rewards, clipped
-    at 10), as the trainer normalizes them: every probe learner's vec env.
+    """``n_envs`` envs in one process behind the trainer's normalization
+    (:func:`sb3_selfplay.vec.normalize`): every probe learner's vec env.
 
     :param make_env: builds one env
     :param n_envs: how many envs
@@ -23,16 +23,11 @@ def normalized_envs(
     :param epsilon: ``VecNormalize``'s epsilon, added to every feature's variance (SB3's
         default 1e-8)
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    return VecNormalize(
-        DummyVecEnv([make_env] * n_envs),
-        norm_obs=True,
-        norm_reward=True,
-        clip_obs=10.0,
-        gamma=gamma,
-        epsilon=epsilon,
-    )
+    from sb3_selfplay.vec import normalize
+
+    return normalize(DummyVecEnv([make_env] * n_envs), gamma, epsilon)
 
 
 def preset_ppo(

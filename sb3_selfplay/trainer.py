@@ -51,7 +51,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import KVWriter, Logger
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from .callbacks import SelfPlayCallback
 from .envs import GAMES, SYMMETRIC_ROLES, make_game
@@ -59,7 +59,7 @@ from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .sampling import validate_fixed_opponents
 from .store import SnapshotStore
-from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, worker_failure_message
+from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, normalize, worker_failure_message
 
 __all__ = [
     "Member",
@@ -244,14 +244,9 @@ class Member:
             wrapper_class=FailureRecorder,
             wrapper_kwargs={"directory": self.failure_dir},
         )
-        self.venv = VecNormalize(
-            venv,
-            norm_obs=True,
-            norm_reward=True,
-            clip_obs=10.0,
-            gamma=hyperparams["gamma"],
-            # .get: runs made before the key existed used SB3's default
-            epsilon=float(hyperparams.get("norm_epsilon", 1e-8)),
+        # .get: runs made before norm_epsilon existed used SB3's default
+        self.venv = normalize(
+            venv, hyperparams["gamma"], float(hyperparams.get("norm_epsilon", 1e-8))
         )
         cls, policy = (PPO, "MlpPolicy") if algo == "ppo" else (RecurrentPPO, "MlpLstmPolicy")
         self.model = cls(

@@ -32,9 +32,15 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
-__all__ = ["WORKER_ERRORS", "FailureRecorder", "close_vec_env", "worker_failure_message"]
+__all__ = [
+    "WORKER_ERRORS",
+    "FailureRecorder",
+    "close_vec_env",
+    "normalize",
+    "worker_failure_message",
+]
 
 #: what the parent sees when a ``SubprocVecEnv`` worker died (its pipe is closed)
 WORKER_ERRORS: tuple[type[BaseException], ...] = (EOFError, ConnectionError)
@@ -142,3 +148,16 @@ def close_vec_env(venv: VecEnv | None, timeout: float = 10.0) -> None:
             remote.close()
     base.waiting = False
     base.closed = True
+
+
+def normalize(venv: VecEnv, gamma: float, epsilon: float = 1e-8) -> VecNormalize:
+    """The recipe's normalization: running mean and variance of observations and discounted
+    returns (``VecNormalize``), observations clipped at 10.
+
+    :param venv: the env to wrap
+    :param gamma: the discount of the returns that scale the reward
+    :param epsilon: added to every feature's variance before the square root (SB3's default 1e-8)
+    """
+    return VecNormalize(
+        venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=gamma, epsilon=epsilon
+    )
