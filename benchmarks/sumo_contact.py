@@ -15,11 +15,14 @@ sparse``) for each way a game ended, with the game's shaping terms set by ``--ga
 (as in the run that trained the player): does surviving to the time limit pay more than
 falling early? Steps before ``--settle`` (default 50: the drop onto the ring takes about
 40) are left out of the contact figures, so that a contact while the ants still fall does not
-count as a lift.
+count as a lift. Last, where the player wins: its wins, draws and losses by the ring's radius
+and by the other ant's start distance to the edge (bins of 0.5 m), and with ``--plot`` the same
+as a PNG of stacked bars.
 
     python benchmarks/sumo_contact.py                      # the released v1 agent
     python benchmarks/sumo_contact.py --player runs/x/run/final/agent0-0/v00000010.safetensors \
-        --game-kwargs '{"gap_cost_weight": 1, "push_reward_weight": 3}'
+        --game-kwargs '{"gap_cost_weight": 1, "push_reward_weight": 3}' --games 100 \
+        --plot outcomes.png
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ class Game:
 
     outcome: str
     steps: int
+    radius: float
+    edge_at_start: float
     first_contact: int | None
     other_moved: float
     other_z_touching: float
@@ -99,6 +104,7 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
     observations, _ = game.reset(seed=seed)
     player.reset()
     start = game.agents[1].com(game.data)[:2].copy()
+    edge_at_start = _edge(game)
     pairs: collections.Counter = collections.Counter()
     heights, speeds, first, edge_at_contact = [], [], None, float("nan")
     dense: collections.Counter = collections.Counter()
@@ -131,6 +137,8 @@ def play(player, game, seed: int, settle: int = 50) -> Game:
     return Game(
         outcome=infos[0].get("outcome", "draw"),
         steps=game.steps,
+        radius=float(game.radius),
+        edge_at_start=edge_at_start,
         first_contact=first,
         other_moved=moved,
         other_z_touching=float(np.mean(heights)) if heights else float("nan"),
@@ -186,6 +194,67 @@ def _pay(games: list[Game], alpha: float) -> list[str]:
     return lines
 
 
+#: what the outcome tables and the plot split the games by: field of Game, label, bin width (m)
+_SPLITS = (
+    ("radius", "ring radius", 0.5),
+    ("edge_at_start", "other ant to the edge at the start", 0.5),
+)
+_OUTCOMES = (("win", "tab:green"), ("draw", "tab:gray"), ("loss", "tab:red"))
+
+
+def _bins(games: list[Game], key: str, width: float) -> list[tuple[float, list[Game]]]:
+    """The games by ``key`` in bins of ``width`` (each bin's lower edge, its games)."""
+    groups: dict[float, list[Game]] = collections.defaultdict(list)
+    for g in games:
+        groups[float(np.floor(getattr(g, key) / width) * width)].append(g)
+    return sorted(groups.items())
+
+
+def _outcome_tables(games: list[Game]) -> list[str]:
+    """Wins, draws and losses by ring radius and by the other ant's start distance to the
+    edge: where (on which rings, from which starts) the player wins."""
+    lines = []
+    for key, label, width in _SPLITS:
+        lines.append(f"by {label}:")
+        for low, group in _bins(games, key, width):
+            count = collections.Counter(g.outcome for g in group)
+            lines.append(
+                f"  [{low:.1f}, {low + width:.1f}) m: {len(group):3d} games, won {count['win']}"
+                f" ({count['win'] / len(group):.0%}), drew {count['draw']}, lost {count['loss']}"
+            )
+    return lines
+
+
+def _plot_outcomes(games: list[Game], title: str, path: str) -> None:
+    """Stacked bars of the outcome shares per bin of each split, the games per bin on top."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(_SPLITS), figsize=(5 * len(_SPLITS), 3.8), sharey=True)
+    for ax, (key, label, width) in zip(axes, _SPLITS, strict=True):
+        bins = _bins(games, key, width)
+        x = np.arange(len(bins))
+        bottom = np.zeros(len(bins))
+        for outcome, color in _OUTCOMES:
+            share = np.array([sum(g.outcome == outcome for g in b) / len(b) for _, b in bins])
+            ax.bar(x, share, bottom=bottom, color=color, label=outcome)
+            bottom += share
+        for i, (_, group) in enumerate(bins):
+            ax.text(i, 1.01, f"n={len(group)}", ha="center", va="bottom", fontsize=8)
+        ax.set_xticks(x, [f"{low:.1f}-{low + width:.1f}" for low, _ in bins])
+        ax.set_xlabel(f"{label} (m)")
+        ax.set_ylim(0, 1.1)
+    axes[0].set_ylabel("share of games against zero")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(_OUTCOMES), fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -199,6 +268,10 @@ def main() -> None:
         "--game-kwargs", type=json.loads, default={}, help="JSON game keyword arguments"
     )
     parser.add_argument("--alpha", type=float, default=0.5, help="weight of the dense reward")
+    parser.add_argument(
+        "--plot", default=None, help="a PNG of the outcomes by ring radius and start (optional)"
+    )
+    parser.add_argument("--title", default=None, help="the plot's title")
     args = parser.parse_args()
     game = make_game(
         "sumo-ants", parallel=False, randomization=args.randomization, **args.game_kwargs
@@ -231,6 +304,12 @@ def main() -> None:
     print(_summary("not won", [g for g in games if g.outcome != "win"]))
     for line in _pay(games, args.alpha):
         print(line)
+    for line in _outcome_tables(games):
+        print(line)
+    if args.plot:
+        title = args.title or f"{label} vs zero, randomization {args.randomization}"
+        _plot_outcomes(games, title, args.plot)
+        print(f"plot: {args.plot}")
 
 
 if __name__ == "__main__":
