@@ -267,6 +267,12 @@ def main() -> None:
         help="the learner: the preset's PPO or SB3's SAC (rl-zoo3's MuJoCo settings)",
     )
     parser.add_argument("--width", type=int, default=None, help="PPO's hidden units per layer")
+    parser.add_argument(
+        "--hyperparams",
+        default="{}",
+        help="JSON overrides of the preset's PPO keys, as learning.py's, e.g."
+        ' \'{"batch_size": 128, "n_epochs": 10}\'',
+    )
     parser.add_argument("--n-envs", type=int, default=1, help="SAC's envs in one process")
     parser.add_argument(
         "--gradient-steps", type=int, default=1, help="SAC's gradient steps per collection step"
@@ -279,6 +285,11 @@ def main() -> None:
     values["target_kl"] = args.target_kl
     if args.width is not None:
         values["width"] = args.width
+    overrides = json.loads(args.hyperparams)
+    unknown = sorted(set(overrides) - set(values))
+    if unknown:
+        parser.error(f"--hyperparams: unknown preset keys {unknown}")
+    values.update(overrides)
     game_kwargs = json.loads(args.game_kwargs)
 
     def make() -> gymnasium.Env:
@@ -341,7 +352,7 @@ def main() -> None:
         + (
             f", SAC on {args.n_envs} envs, {args.gradient_steps} gradient steps a step"
             if args.algo == "sac"
-            else f", PPO width {values['width']}"
+            else f", PPO width {values['width']}, overrides {overrides}"
         )
     )
     callbacks = [c for c in (mass, curriculum) if c is not None] + [progress]

@@ -125,8 +125,19 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: the normalization, and shaping terms that pay for closing in, pushing, standing and the
 #: reset noise in the fixed world) ended its hour at 8-25% against ``zero`` (mean 17%) and
 #: 28-38% against ``random`` (mean 32%) over three seeds; both targets (60%, 70%) are missed.
+#:
+#: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
+#: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
+#: Measured (docs/benchmarks.md, twenty-second round, three one-hour seeds against the three
+#: hours of the recipe before): against ``random`` 95/78/90% at the end (mean 88%; before
+#: 68/72/82%, mean 74%), against ``zero`` 78/75/75% (mean 76%; before 85/75/60%, mean 73%),
+#: and no loss to ``zero`` at any checkpoint of two of the three.
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
-    "run-to-goal-ants": {"seats": "separate"},
+    "run-to-goal-ants": {
+        "seats": "separate",
+        "alpha_end": 0.2,
+        "game_kwargs": {"healthy_reward": 4.0},
+    },
     "run-to-goal-humans": {"seats": "separate"},
     "sumo-ants": {
         "seats": "separate",

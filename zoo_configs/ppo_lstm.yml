@@ -83,6 +83,7 @@ sb3_selfplay/RunToGoalAnts-v0:
   env_kwargs:
     delta: 0.0
     seat: random
+    healthy_reward: 4.0
   n_steps: 512
   batch_size: 512
   n_epochs: 3
@@ -99,6 +100,7 @@ sb3_selfplay/RunToGoalAnts-v0:
         anneal_timesteps: 3000000
         curriculum_timesteps: 3000000
         snapshot_every: 1
+        alpha_end: 0.2
 
 sb3_selfplay/RunToGoalHumans-v0:
   n_envs: 4
