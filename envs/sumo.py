@@ -70,6 +70,11 @@ class SumoGame(TwoPlayerGame):
         ``info``).
     :param gap_cost_weight: weight of ``reward_gap``, minus the distance between the two
         centres of mass (m), as Run to Goal's ``-|x - g|``; default 0 (left out of ``info``).
+    :param advance_reward_weight: weight of ``reward_advance``, the agent's own speed toward the
+        other ant (m/s): its centre of mass's displacement over the step along the line to the
+        other's, as Run to Goal's ``v_fwd`` along x; default 0 (left out of ``info``). Unlike
+        ``reward_approach`` it keeps paying while the two move together, so it pays for driving
+        into the other ant, not only for closing the gap.
     :param start_distance: distance between the two torsos at the start (m), on the ring's
         x axis, each ``start_distance / 2`` from the centre; must be below the smallest ring's
         diameter. Default ``None``: the paper's placement, each agent anywhere on its half at
@@ -95,7 +100,7 @@ class SumoGame(TwoPlayerGame):
         learn the rotation to steer; these hand it over (not the paper's).
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
-    The three optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
+    The four optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
     paper's ``-||xy||`` pays for staying central (measured: with it PPO closed in on a
     motionless ant within 300k steps; in self-play with ``reward_approach`` alone it had not
     after 2M; ``benchmarks/sumo_probe.py``, docs/benchmarks.md). Against the paper's
@@ -103,10 +108,14 @@ class SumoGame(TwoPlayerGame):
     standing ``d`` from the centre pays about ``center_reward_weight * d``, one at the centre
     ``gap_cost_weight * d``, so with both at 1 closing in on an opponent off the centre pays
     about nothing; ``center_reward_weight`` below 1 lets the gap term pull.
-    The two others are speeds, so over an episode each sums to a difference of potentials (the
-    start gap minus the end gap, the opponent's end radius minus its start radius, over
-    ``dt``): shaping of that form leaves the game's best policy unchanged (Ng et al., 1999) and
-    pays nothing for drawing a game out.
+    ``reward_approach`` and ``reward_push`` are speeds, so over an episode each sums to a
+    difference of potentials (the start gap minus the end gap, the opponent's end radius minus
+    its start radius, over ``dt``): shaping of that form leaves the game's best policy unchanged
+    (Ng et al., 1999) and pays nothing for drawing a game out. ``reward_advance`` is a speed
+    along a line that moves with the other ant, so it is not of that form: as Run to Goal's
+    ``v_fwd`` it pays for a gait, here one that drives into the other ant (the released agent
+    meets it at about 1 m/s and keeps driving while touching; policies trained without it walk
+    up and lean at a few cm/s).
     """
 
     tracks_contacts = True
@@ -123,6 +132,7 @@ class SumoGame(TwoPlayerGame):
         push_reward_weight: float = 0.0,
         center_reward_weight: float = 1.0,
         gap_cost_weight: float = 0.0,
+        advance_reward_weight: float = 0.0,
         start_distance: float | None = None,
         practice_share: float = 0.0,
         practice_radius: float = 2.0,
@@ -145,6 +155,7 @@ class SumoGame(TwoPlayerGame):
         self.push_reward_weight = non_negative(push_reward_weight, "push_reward_weight")
         self.gap_cost_weight = non_negative(gap_cost_weight, "gap_cost_weight")
         self.center_reward_weight = non_negative(center_reward_weight, "center_reward_weight")
+        self.advance_reward_weight = non_negative(advance_reward_weight, "advance_reward_weight")
         if start_distance is not None:
             start_distance = _start_distance(
                 start_distance,
@@ -277,7 +288,13 @@ class SumoGame(TwoPlayerGame):
         terms["reward_center"] = -self.center_reward_weight * self.agents[seat].torso_radius(
             self.data
         )
-        if self.approach_reward_weight or self.push_reward_weight or self.gap_cost_weight:
+        shaped = (
+            self.approach_reward_weight,
+            self.push_reward_weight,
+            self.gap_cost_weight,
+            self.advance_reward_weight,
+        )
+        if any(shaped):
             me, other = self.agents[seat], self.agents[1 - seat]
             my_xy, other_xy = me.com(self.data)[:2], other.com(self.data)[:2]
             my_before, other_before = self._com_before[seat][:2], self._com_before[1 - seat][:2]
@@ -290,6 +307,11 @@ class SumoGame(TwoPlayerGame):
             if self.push_reward_weight:
                 outward = math.hypot(*other_xy) - math.hypot(*other_before)
                 terms["reward_push"] = self.push_reward_weight * outward / self.dt
+            if self.advance_reward_weight:
+                line = other_before - my_before
+                length = math.hypot(*line)
+                toward = float(np.dot(my_xy - my_before, line)) / length if length > 0 else 0.0
+                terms["reward_advance"] = self.advance_reward_weight * toward / self.dt
         return terms
 
     def lost(self, seat: int) -> bool:

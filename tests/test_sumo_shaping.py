@@ -1,4 +1,4 @@
-"""Sumo's optional shaping terms: approach and push speeds, left out by default."""
+"""Sumo's optional shaping terms: approach, push and advance speeds, left out by default."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def test_default_sumo_reward_has_no_shaping_terms():
     game.reset(seed=0)
     _, _, _, infos = game.step(_random_actions(game, np.random.default_rng(0)))
     for info in infos:
-        assert not {"reward_approach", "reward_push", "reward_gap"} & set(info)
+        assert not {"reward_approach", "reward_push", "reward_gap", "reward_advance"} & set(info)
 
 
 @pytest.mark.parametrize("name", ["sumo-ants", "sumo-humans"])
@@ -92,7 +92,13 @@ def test_pushing_the_opponent_outward_pays_the_pusher_only():
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
 @pytest.mark.parametrize(
     "kwarg",
-    ["approach_reward_weight", "push_reward_weight", "gap_cost_weight", "center_reward_weight"],
+    [
+        "approach_reward_weight",
+        "push_reward_weight",
+        "gap_cost_weight",
+        "center_reward_weight",
+        "advance_reward_weight",
+    ],
 )
 def test_bad_shaping_weights_are_refused_by_name(kwarg, value):
     with pytest.raises(ValueError, match=kwarg):
@@ -115,3 +121,55 @@ def test_center_reward_weight_scales_the_papers_centre_term(weight):
             assert ours["reward_center"] == pytest.approx(weight * theirs["reward_center"])
             dense_gap = theirs["reward_dense"] - ours["reward_dense"]
             assert dense_gap == pytest.approx((1 - weight) * theirs["reward_center"])
+
+
+@pytest.mark.parametrize("name", ["sumo-ants", "sumo-humans"])
+def test_advance_term_is_the_own_speed_along_the_line_to_the_other(name):
+    weight = 2.0
+    game = make_game(name, parallel=False, advance_reward_weight=weight)
+    rng = np.random.default_rng(4)
+    game.reset(seed=4)
+    checked = 0
+    for _ in range(30):
+        before = _com_xy(game)
+        _, terminated, _, infos = game.step(_random_actions(game, rng))
+        after = _com_xy(game)
+        for seat, info in enumerate(infos):
+            if "reward_advance" not in info:  # an unstable end carries no terms
+                continue
+            line = before[1 - seat] - before[seat]
+            toward = np.dot(after[seat] - before[seat], line / np.linalg.norm(line))
+            assert info["reward_advance"] == pytest.approx(weight * toward / game.dt, abs=1e-9)
+            assert "reward_approach" not in info and "reward_push" not in info
+            checked += 1
+        if terminated:
+            break
+    assert checked >= 20
+
+
+def test_advance_term_pays_for_moving_toward_the_other_and_keeps_paying_while_both_move():
+    game = make_game("sumo-ants", parallel=False, advance_reward_weight=1.0)
+    game.reset(seed=0)
+    zero = [np.zeros(space.shape) for space in game.action_spaces]
+    for _ in range(20):  # let both ants land
+        game.step(zero)
+    data = game.data
+    ids = [agent.qpos_ids[:2] for agent in game.agents]  # each free joint's x, y
+    xy = [data.qpos[i].copy() for i in ids]
+    unit = (xy[1] - xy[0]) / np.linalg.norm(xy[1] - xy[0])
+
+    def shift(seats: tuple[int, ...], by: np.ndarray) -> list[dict]:
+        for seat in seats:
+            data.qpos[ids[seat]] = data.qpos[ids[seat]] + by
+        return game.step(zero)[3]
+
+    toward = shift((0,), 0.03 * unit)  # agent 0 steps 3 cm toward agent 1
+    assert toward[0]["reward_advance"] > 1.0
+    assert abs(toward[1]["reward_advance"]) < 0.5 * toward[0]["reward_advance"]
+    away = shift((0,), -0.03 * unit)
+    assert away[0]["reward_advance"] < -1.0
+    # both shoved the same way, as when one pushes the other: the gap does not close, so the
+    # approach speed would pay nothing, but the pusher still advances
+    together = shift((0, 1), 0.03 * unit)
+    assert together[0]["reward_advance"] > 1.0
+    assert together[1]["reward_advance"] < -1.0
