@@ -15,6 +15,16 @@ def _random_actions(game, rng) -> list[np.ndarray]:
     return [rng.uniform(space.low, space.high) for space in game.action_spaces]
 
 
+def _landed(**kwargs) -> tuple[object, list[np.ndarray]]:
+    """A Sumo Ants game after 20 steps of zero actions (both ants on the ring), and that action."""
+    game = make_game("sumo-ants", parallel=False, **kwargs)
+    game.reset(seed=0)
+    zero = [np.zeros(space.shape) for space in game.action_spaces]
+    for _ in range(20):
+        game.step(zero)
+    return game, zero
+
+
 def test_default_sumo_reward_has_no_shaping_terms():
     game = make_game("sumo-ants", parallel=False)
     game.reset(seed=0)
@@ -73,11 +83,7 @@ def test_shaping_terms_are_the_speeds_and_sum_to_potential_differences(name):
 
 
 def test_pushing_the_opponent_outward_pays_the_pusher_only():
-    game = make_game("sumo-ants", parallel=False, push_reward_weight=1.0)
-    game.reset(seed=0)
-    zero = [np.zeros(space.shape) for space in game.action_spaces]
-    for _ in range(20):  # let both ants land
-        game.step(zero)
+    game, zero = _landed(push_reward_weight=1.0)
     # move agent 1 outward (away from the centre, along its own xy direction) by 1 cm
     data = game.data
     qpos = game.agents[1].qpos_ids[:2]  # the free joint's x, y
@@ -148,11 +154,7 @@ def test_advance_term_is_the_own_speed_along_the_line_to_the_other(name):
 
 
 def test_advance_term_pays_for_moving_toward_the_other_and_keeps_paying_while_both_move():
-    game = make_game("sumo-ants", parallel=False, advance_reward_weight=1.0)
-    game.reset(seed=0)
-    zero = [np.zeros(space.shape) for space in game.action_spaces]
-    for _ in range(20):  # let both ants land
-        game.step(zero)
+    game, zero = _landed(advance_reward_weight=1.0)
     data = game.data
     ids = [agent.qpos_ids[:2] for agent in game.agents]  # each free joint's x, y
     xy = [data.qpos[i].copy() for i in ids]
