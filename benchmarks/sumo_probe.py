@@ -72,7 +72,7 @@ from sb3_selfplay.envs.bodies import AgentIndex
 from stable_baselines3.common.callbacks import CallbackList
 
 from sb3_selfplay.callbacks import OpponentHandicap, RandomizationCurriculum
-from sb3_selfplay.presets import preset
+from sb3_selfplay.trainer import TrainerError, _resolve_hyperparams
 from sb3_selfplay.view import SelfPlayEnv
 
 #: top of the torso heights the topple term pays over, a little above where a motionless
@@ -281,15 +281,15 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    values = preset("SumoAnts-v0")
-    values["target_kl"] = args.target_kl
-    if args.width is not None:
-        values["width"] = args.width
     overrides = json.loads(args.hyperparams)
-    unknown = sorted(set(overrides) - set(values))
-    if unknown:
-        parser.error(f"--hyperparams: unknown preset keys {unknown}")
-    values.update(overrides)
+    try:  # the trainer's own resolution: the preset, the overrides, its checks of each value
+        values = _resolve_hyperparams(
+            "SumoAnts-v0",
+            "ppo",
+            {"target_kl": args.target_kl, "width": args.width, **overrides},
+        )
+    except TrainerError as error:
+        parser.error(f"--hyperparams: {error}")
     game_kwargs = json.loads(args.game_kwargs)
 
     def make() -> gymnasium.Env:
@@ -348,7 +348,7 @@ def main() -> None:
         f"{'' if curriculum is None else f' -> {level_final} over {args.randomization_timesteps}'}"
         f"{'' if curriculum is None else f' after {args.randomization_delay}'}"
         f", vs {args.opponent}, normalization epsilon {args.norm_epsilon:g}"
-        f", target_kl {args.target_kl}"
+        f", target_kl {values['target_kl']}"
         + (
             f", SAC on {args.n_envs} envs, {args.gradient_steps} gradient steps a step"
             if args.algo == "sac"
