@@ -58,6 +58,13 @@ _COMMON: dict[str, Any] = {
     "width": 128,
     # initial log std of the Gaussian policy; see docs/hyperparameters.md
     "log_std_init": -1.0,
+    # SB3's generalized state-dependent exploration (gSDE, Raffin et al. 2022): the noise is a
+    # linear function of the policy's last hidden layer, drawn again every sde_sample_freq
+    # steps (-1: once per rollout), so it changes with the state instead of at every step. Its
+    # std sums over the 128 hidden units: log_std_init -3 with it gives about the std of -1
+    # without it (0.33 against 0.37 on an untrained Sumo Ants policy)
+    "use_sde": False,
+    "sde_sample_freq": -1,
     "snapshot_every": 1,
     # α (the exploration reward's weight) goes from alpha_start to alpha_end over
     # anneal_timesteps and stays at alpha_end after; the paper: 1 to 0
@@ -239,6 +246,8 @@ _ALGO_KEYS = (
     "ent_coef",
     "vf_coef",
     "max_grad_norm",
+    "use_sde",
+    "sde_sample_freq",
 )
 
 
@@ -257,6 +266,8 @@ def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
         batch_size=int(kwargs["batch_size"]),
         n_epochs=int(kwargs["n_epochs"]),
         learning_rate=float(kwargs["learning_rate"]),
+        use_sde=bool(kwargs["use_sde"]),
+        sde_sample_freq=int(kwargs["sde_sample_freq"]),
     )
     kwargs["policy_kwargs"] = policy_kwargs(
         algo, int(values["width"]), float(values["log_std_init"])
@@ -323,6 +334,9 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
         lines.append(f"  {key}: {values[key]}")
     if values["target_kl"] is not None:
         lines.append(f"  target_kl: {values['target_kl']}")
+    if values["use_sde"]:  # written only where on (SB3's default is off)
+        lines.append("  use_sde: True")
+        lines.append(f"  sde_sample_freq: {int(values['sde_sample_freq'])}")
     lines += [
         f"  policy_kwargs: {kwargs}",
         "  callback:",

@@ -516,6 +516,9 @@ def _resolve_hyperparams(
             f"got {final!r} and {decay!r}"
         )
     _check_integer(values, "learning_rate_timesteps", 1)
+    if not isinstance(values["use_sde"], bool):
+        raise TrainerError(f"use_sde must be true or false, got {values['use_sde']!r}")
+    _check_integer(values, "sde_sample_freq", -1)
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])
