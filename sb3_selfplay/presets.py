@@ -246,8 +246,6 @@ _ALGO_KEYS = (
     "ent_coef",
     "vf_coef",
     "max_grad_norm",
-    "use_sde",
-    "sde_sample_freq",
 )
 
 
@@ -259,6 +257,9 @@ def algo_kwargs(values: dict[str, Any], algo: str) -> dict[str, Any]:
     :return: keyword arguments for ``PPO(policy, env, **kwargs)``
     """
     kwargs = {key: values[key] for key in _ALGO_KEYS}
+    # a run recorded before the gSDE keys existed resumes as it was made: without gSDE
+    for key in ("use_sde", "sde_sample_freq"):
+        kwargs[key] = values.get(key, _COMMON[key])
     target_kl = values.get("target_kl")
     kwargs["target_kl"] = None if target_kl is None else float(target_kl)
     kwargs.update(

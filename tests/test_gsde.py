@@ -4,6 +4,8 @@ into rl-zoo3 entries only when on."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import yaml
@@ -79,3 +81,19 @@ def test_the_zoo_entry_carries_gsde_only_when_on():
     parsed = yaml.safe_load("\n".join(_zoo_entry("SumoAnts-v0", "ppo", values)))
     hyperparams = parsed["sb3_selfplay/SumoAnts-v0"]
     assert (hyperparams["use_sde"], hyperparams["sde_sample_freq"]) == (True, 4)
+
+
+def test_a_run_recorded_before_the_keys_existed_resumes_without_gsde(tmp_path):
+    run = tmp_path / "run"
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=TINY, max_steps=16) as trainer:
+        trainer.learn(ROLLOUT)
+    config = json.loads((run / "run.json").read_text())
+    for key in ("use_sde", "sde_sample_freq"):
+        del config["hyperparams"][key]  # as a run.json written before this change
+    (run / "run.json").write_text(json.dumps(config))
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
+        (member,) = trainer.members
+        assert member.model.num_timesteps == ROLLOUT  # continued from the checkpoint
+        trainer.learn(2 * ROLLOUT)
+        assert not member.model.use_sde
+        assert member.model.num_timesteps == 2 * ROLLOUT
