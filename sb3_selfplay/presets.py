@@ -138,7 +138,9 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: Measured (docs/benchmarks.md, twenty-second round, three one-hour seeds against the three
 #: hours of the recipe before): against ``random`` 95/78/90% at the end (mean 88%; before
 #: 68/72/82%, mean 74%), against ``zero`` 78/75/75% (mean 76%; before 85/75/60%, mean 73%),
-#: and no loss to ``zero`` at any checkpoint of two of the three.
+#: and no loss to ``zero`` at any checkpoint of two of the three. Over 200 games a run at the end
+#: (twenty-fourth round, ``benchmarks/final_games.py``, three hours): 68% against ``zero``
+#: (65%-72%) and 82% against ``random``; the 80% target is missed.
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "run-to-goal-ants": {
         "seats": "separate",

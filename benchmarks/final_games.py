@@ -1,0 +1,80 @@
+"""More games for the end of learning.py's hours: the last checkpoint of each run against the
+fixed players, with tighter intervals than the 40 games a checkpoint gets there.
+
+    python benchmarks/final_games.py runs/bench/RunToGoalAnts runs/bench/RunToGoalAnts_s1 \\
+        --games 200
+
+Each run's ``training.json`` names its last checkpoint (a file per seat for ``seats="separate"``);
+its games use seeds apart from learning.py's (10,000 on, where learning.py plays 1,000 on), the
+seats alternating. Prints W/D/L with the 95% Wilson interval per run and over the runs
+together (what the recipe's hour gives, not one hour's draw).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from learning import _observation_kwargs, _player  # noqa: E402
+
+from sb3_selfplay.evaluate import MatchResult, play_match  # noqa: E402
+from sb3_selfplay.registration import ENV_IDS  # noqa: E402
+
+#: first game seed per fixed player (learning.py's are 1,000 and 2,000)
+SEEDS = {"zero": 10_000, "random": 20_000}
+
+
+def _cell(match: MatchResult) -> str:
+    low, high = match.win_interval
+    return f"{match.wins}/{match.draws}/{match.losses} ({match.win_rate:.0%}, {low:.0%}-{high:.0%})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="learning.py --out folders")
+    parser.add_argument("--games", type=int, default=200, help="games per fixed player per run")
+    parser.add_argument("--opponents", nargs="+", default=["zero", "random"], choices=list(SEEDS))
+    args = parser.parse_args()
+    pooled = {name: MatchResult() for name in args.opponents}
+    games = set()
+    for out in args.runs:
+        rows = json.loads((out / "training.json").read_text())
+        config = json.loads((out / "run" / "run.json").read_text())
+        game = ENV_IDS[config["env_id"].split("/")[-1]].game
+        games.add(game)
+        if len(games) > 1:
+            sys.exit(f"{out}: a run of {game}, the others are of {sorted(games - {game})}")
+        last = rows[-1]
+        cells = []
+        for name in args.opponents:
+            match = play_match(
+                game,
+                _player(last),
+                name,
+                n_games=args.games,
+                seed=SEEDS[name],
+                game_kwargs=_observation_kwargs(out),
+                progress=True,
+            )
+            total = pooled[name]
+            total.wins += match.wins
+            total.draws += match.draws
+            total.losses += match.losses
+            cells.append(f"vs {name} {_cell(match)}")
+        print(
+            f"{out} (checkpoint {last['checkpoint']}, {last['timesteps']} timesteps): "
+            + ", ".join(cells),
+            flush=True,
+        )
+    if len(args.runs) > 1:
+        print(
+            f"all {len(args.runs)} runs: "
+            + ", ".join(f"vs {name} {_cell(pooled[name])}" for name in args.opponents)
+        )
+
+
+if __name__ == "__main__":
+    main()
