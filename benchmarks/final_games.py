@@ -6,8 +6,9 @@ fixed players, with tighter intervals than the 40 games a checkpoint gets there.
 
 Each run's ``training.json`` names its last checkpoint (a file per seat for ``seats="separate"``);
 its games use seeds apart from learning.py's (10,000 on, where learning.py plays 1,000 on), the
-seats alternating. Prints W/D/L with the 95% Wilson interval per run and over the runs
-together (what the recipe's hour gives, not one hour's draw).
+seats alternating (``--by-seat``: half the games from each seat, seat 1's from 15,000 on, each
+seat's result printed as well). Prints W/D/L with the 95% Wilson interval per run and over the
+runs together (what the recipe's hour gives, not one hour's draw).
 """
 
 from __future__ import annotations
@@ -37,6 +38,11 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path, help="learning.py --out folders")
     parser.add_argument("--games", type=int, default=200, help="games per fixed player per run")
     parser.add_argument("--opponents", nargs="+", default=["zero", "random"], choices=list(SEEDS))
+    parser.add_argument(
+        "--by-seat",
+        action="store_true",
+        help="play half the games from each seat and print each seat's result as well",
+    )
     args = parser.parse_args()
     pooled = {name: MatchResult() for name in args.opponents}
     games = set()
@@ -50,20 +56,33 @@ def main() -> None:
         last = rows[-1]
         cells = []
         for name in args.opponents:
-            match = play_match(
-                game,
-                _player(last),
-                name,
-                n_games=args.games,
-                seed=SEEDS[name],
-                game_kwargs=_observation_kwargs(out),
-                progress=True,
-            )
+            seats = (0, 1) if args.by_seat else ("alternate",)
+            parts = {
+                seat: play_match(
+                    game,
+                    _player(last),
+                    name,
+                    n_games=args.games // len(seats),
+                    seat_a=seat,
+                    seed=SEEDS[name] + (0 if seat == "alternate" else 5_000 * seat),
+                    game_kwargs=_observation_kwargs(out),
+                    progress=True,
+                )
+                for seat in seats
+            }
+            match = MatchResult()
+            for part in parts.values():
+                match.wins += part.wins
+                match.draws += part.draws
+                match.losses += part.losses
             total = pooled[name]
             total.wins += match.wins
             total.draws += match.draws
             total.losses += match.losses
-            cells.append(f"vs {name} {_cell(match)}")
+            cell = f"vs {name} {_cell(match)}"
+            if args.by_seat:
+                cell += " [" + ", ".join(f"seat {k}: {_cell(v)}" for k, v in parts.items()) + "]"
+            cells.append(cell)
         print(
             f"{out} (checkpoint {last['checkpoint']}, {last['timesteps']} timesteps): "
             + ", ".join(cells),
