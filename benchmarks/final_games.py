@@ -6,9 +6,10 @@ fixed players, with tighter intervals than the 40 games a checkpoint gets there.
 
 Each run's ``training.json`` names its last checkpoint (a file per seat for ``seats="separate"``);
 its games use seeds apart from learning.py's (10,000 on, where learning.py plays 1,000 on), the
-seats alternating (``--by-seat``: half the games from each seat, seat 1's from 15,000 on, each
-seat's result printed as well). Prints W/D/L with the 95% Wilson interval per run and over the
-runs together (what the recipe's hour gives, not one hour's draw).
+seats alternating (``--by-seat``: half the games from each seat, on seeds apart from those
+again, 40,000 and 45,000 on against ``zero``, and each seat's result printed as well). Prints
+W/D/L with the 95% Wilson interval per run and over the runs together (what the recipe's hour
+gives, not one hour's draw).
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def main() -> None:
                     name,
                     n_games=args.games // len(seats),
                     seat_a=seat,
-                    seed=SEEDS[name] + (0 if seat == "alternate" else 5_000 * seat),
+                    seed=SEEDS[name] + (0 if seat == "alternate" else 30_000 + 5_000 * seat),
                     game_kwargs=_observation_kwargs(out),
                     progress=True,
                 )
