@@ -55,31 +55,25 @@ def main() -> None:
         if len(games) > 1:
             sys.exit(f"{out}: a run of {game}, the others are of {sorted(games - {game})}")
         last = rows[-1]
+        player, game_kwargs = _player(last), _observation_kwargs(out)
+        seats = (0, 1) if args.by_seat else ("alternate",)
         cells = []
         for name in args.opponents:
-            seats = (0, 1) if args.by_seat else ("alternate",)
             parts = {
                 seat: play_match(
                     game,
-                    _player(last),
+                    player,
                     name,
                     n_games=args.games // len(seats),
                     seat_a=seat,
                     seed=SEEDS[name] + (0 if seat == "alternate" else 30_000 + 5_000 * seat),
-                    game_kwargs=_observation_kwargs(out),
+                    game_kwargs=game_kwargs,
                     progress=True,
                 )
                 for seat in seats
             }
-            match = MatchResult()
-            for part in parts.values():
-                match.wins += part.wins
-                match.draws += part.draws
-                match.losses += part.losses
-            total = pooled[name]
-            total.wins += match.wins
-            total.draws += match.draws
-            total.losses += match.losses
+            match = sum(parts.values(), MatchResult())
+            pooled[name] += match
             cell = f"vs {name} {_cell(match)}"
             if args.by_seat:
                 cell += " [" + ", ".join(f"seat {k}: {_cell(v)}" for k, v in parts.items()) + "]"

@@ -270,9 +270,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
                     seed=3000 + seat,
                     game_kwargs=kwargs,
                 )
-                total.wins += part.wins
-                total.draws += part.draws
-                total.losses += part.losses
+                total += part
             row["released"] = _result(total)
         print(
             f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "

@@ -62,6 +62,15 @@ class MatchResult:
         """95% Wilson interval of the win rate."""
         return wilson_interval(self.wins, self.n)
 
+    def __add__(self, other: MatchResult) -> MatchResult:
+        """The games of both results together (e.g. a match played in parts, a seat each)."""
+        return MatchResult(
+            self.wins + other.wins,
+            self.draws + other.draws,
+            self.losses + other.losses,
+            [*self.episode_lengths, *other.episode_lengths],
+        )
+
     def __str__(self) -> str:
         low, high = self.win_interval
         return (

@@ -110,6 +110,18 @@ def test_match_result_summary():
     assert math.isnan(MatchResult().win_rate)
 
 
+def test_match_results_add_up_as_one_match():
+    first = MatchResult(wins=2, draws=1, losses=0, episode_lengths=[10, 20, 30])
+    second = MatchResult(wins=1, draws=0, losses=3, episode_lengths=[5, 6, 7, 8])
+    both = first + second
+    assert (both.wins, both.draws, both.losses, both.n) == (3, 1, 3, 7)
+    assert both.episode_lengths == [10, 20, 30, 5, 6, 7, 8]
+    assert both.win_interval == wilson_interval(3, 7)
+    # the parts are left as they were, and an empty result is the sum's start
+    assert (first.n, second.n) == (3, 4) and first.episode_lengths == [10, 20, 30]
+    assert sum([first, second], MatchResult()) == both
+
+
 # ---------------------------------------------------------------------------- play_match
 def test_time_limit_gives_only_draws():
     a, b = ScriptedPlayer("a"), ScriptedPlayer("b", value=-0.5)
