@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._checks import non_negative
 from .bodies import BODIES, HUMANOID
 from .game import WIN_REWARD, GameResult, TwoPlayerGame
 from .scene import Field, PhysicsOptions, Scene, build_scene
@@ -76,16 +77,28 @@ class RunToGoalGame(_FieldGame):
 
     :param body: ``"ant"`` or ``"humanoid"``.
     :param goal_x: distance of the goal lines from the centre.
+    :param touch_cost_weight: weight of ``reward_touch``: ``-touch_cost_weight`` in every step
+        that ends with the two bodies touching (any geom of one on any geom of the other);
+        default 0, the paper's reward (the term is then left out of ``info``). Not the
+        paper's: the agents start on one line facing each other, and policies trained without
+        it run through the other body, shoving it ahead, and fall over it in most of the games
+        they do not win against a motionless one (docs/benchmarks.md); the term pays for going
+        round it.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
     """
 
-    def __init__(self, body: str = "ant", goal_x: float = 4.0, **kwargs) -> None:
+    def __init__(
+        self, body: str = "ant", goal_x: float = 4.0, touch_cost_weight: float = 0.0, **kwargs
+    ) -> None:
         self.name = "run-to-goal-ants" if body == "ant" else "run-to-goal-humans"
+        self.touch_cost_weight = non_negative(touch_cost_weight, "touch_cost_weight")
         super().__init__(body, goal_x=goal_x, **kwargs)
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action, direction=self.directions[seat])
         terms["reward_goal"] = -self.goal_distance(seat)
+        if self.touch_cost_weight:
+            terms["reward_touch"] = -self.touch_cost_weight * float(self.touching(0, 1))
         return terms
 
     def _judge(self) -> GameResult | None:
