@@ -92,13 +92,19 @@ class RunToGoalGame(_FieldGame):
     ) -> None:
         self.name = "run-to-goal-ants" if body == "ant" else "run-to-goal-humans"
         self.touch_cost_weight = non_negative(touch_cost_weight, "touch_cost_weight")
+        self._touching = False
         super().__init__(body, goal_x=goal_x, **kwargs)
+
+    def _post_step(self) -> None:
+        super()._post_step()
+        if self.touch_cost_weight:  # once a step for both seats' terms
+            self._touching = self.touching(0, 1)
 
     def _dense_terms(self, seat: int, action: np.ndarray) -> dict[str, float]:
         terms = self.body_terms(seat, action, direction=self.directions[seat])
         terms["reward_goal"] = -self.goal_distance(seat)
         if self.touch_cost_weight:
-            terms["reward_touch"] = -self.touch_cost_weight * float(self.touching(0, 1))
+            terms["reward_touch"] = -self.touch_cost_weight * float(self._touching)
         return terms
 
     def _judge(self) -> GameResult | None:
