@@ -3,11 +3,11 @@ runs, ``--games`` deterministic games against ``zero`` each, seats alternating.
 
     python benchmarks/run_to_goal_ends.py runs/bench/RunToGoalAnts --games 40
 
-For every game: the outcome, the step of the first touch between the two ants, the step at
-which the runner first fell (torso under the ant's healthy height; an ant on its back does not
-get up), and where both ended along x. The summary splits the games not won into the runner
-down and the runner standing at the time limit, and counts the games with a touch: whether the
-runner goes round the other ant or through it. Game seeds 10,000 on, as final_games.py's.
+For every game (``--verbose``): the outcome, the step of the first touch between the two ants,
+the step at which the runner first fell (torso under the ant's healthy height), and where both
+ended along x. The summary splits the games not won into the runner down and the runner
+standing at the end, and counts the games with a touch: whether the runner goes round the
+other ant or through it. Game seeds 10,000 on, as final_games.py's.
 """
 
 from __future__ import annotations
