@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from learning import _observation_kwargs, _player  # noqa: E402
 from sb3_selfplay.envs import make_game  # noqa: E402
 
+from sb3_selfplay.evaluate import _for_seat  # noqa: E402
 from sb3_selfplay.opponents import make_opponent  # noqa: E402
 
 SEED = 10_000
@@ -31,10 +32,10 @@ def _game_ends(out: Path, n_games: int, verbose: bool) -> dict[str, int]:
     player = _player(row)
     game = make_game("run-to-goal-ants", parallel=False, **_observation_kwargs(out))
     counts = dict.fromkeys(("won", "down", "standing", "touched", "won_touched"), 0)
-    for i in range(n_games):
-        seat = i % 2
+    seatings = {}  # the runner's seat -> (seat 0's player, seat 1's player), built once
+    for seat in (0, 1):
         runner = make_opponent(
-            player[seat] if isinstance(player, dict) else player,
+            _for_seat(player, seat, str(out)),
             game.observation_spaces[seat],
             game.action_spaces[seat],
             deterministic=True,
@@ -42,8 +43,13 @@ def _game_ends(out: Path, n_games: int, verbose: bool) -> dict[str, int]:
         still = make_opponent(
             "zero", game.observation_spaces[1 - seat], game.action_spaces[1 - seat]
         )
-        seated = (runner, still) if seat == 0 else (still, runner)
+        seatings[seat] = (runner, still) if seat == 0 else (still, runner)
+    for i in range(n_games):
+        seat = i % 2
+        seated = seatings[seat]
         observations, _ = game.reset(seed=SEED + i)
+        for p in seated:
+            p.reset()
         first_touch = fell = None
         while True:
             actions = [p.act(o) for p, o in zip(seated, observations, strict=True)]
