@@ -115,6 +115,12 @@ _DELTA = {"ant": 0.0, "humanoid": 0.5}
 #: 75% against zero (68% without) and was as good or better at 6 of its 7 later checkpoints.
 #: Other games, and the LSTM, are unmeasured and keep every epoch.
 _TARGET_KL = {"run-to-goal-ants": 0.03}
+#: PPO's rollout length per env (``n_steps``) where one was measured to help, for the MLP only
+#: (the LSTM's 512 covers an episode and is unmeasured here). Measured (docs/benchmarks.md,
+#: twenty-sixth round): Run to Goal Ants with rollouts of 8,192 steps (2048 x 4 envs) instead
+#: of 4,096 ended its hours at 83% against ``zero`` over 200 games (seed 3; the 4,096 hours:
+#: 68%, 65%-72%, over 600); rollouts of 2,048 (twenty-fifth round) ended at 42%.
+_N_STEPS = {"run-to-goal-ants": 2048}
 #: Each game's own keys over the ones above, for both algorithms; every other game keeps them.
 #:
 #: Run to Goal plays a policy per seat, as the paper's released Run to Goal agents. Measured
@@ -216,6 +222,8 @@ def preset(env_id: str, algo: str = "ppo") -> dict[str, Any]:
     values = {**copy.deepcopy(_COMMON), **_BY_ALGO[algo]}
     values.update(delta=_DELTA[body], anneal_timesteps=anneal, curriculum_timesteps=anneal)
     values["target_kl"] = _TARGET_KL.get(game) if algo == "ppo" else None  # LSTM: unmeasured
+    if algo == "ppo":
+        values["n_steps"] = _N_STEPS.get(game, values["n_steps"])
     values.update(copy.deepcopy(_GAME_RECIPES.get(game, {})))
     return values
 
