@@ -118,8 +118,9 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: PPO's rollout length per env (``n_steps``) where one was measured to help, for the MLP only
 #: (the LSTM's 512 covers an episode and is unmeasured here). Measured (docs/benchmarks.md,
 #: twenty-sixth round): Run to Goal Ants with rollouts of 8,192 steps (2048 x 4 envs) instead
-#: of 4,096 ended its hours at 83% against ``zero`` over 200 games (seed 3; the 4,096 hours:
-#: 68%, 65%-72%, over 600); rollouts of 2,048 (twenty-fifth round) ended at 42%.
+#: of 4,096 ended two one-hour seeds at 83% and 72% against ``zero`` over 200 games each (the
+#: 4,096 hours of the same seeds: 63% and 72%) and at 90% and 92% against ``random`` (85%,
+#: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``.
 _N_STEPS = {"run-to-goal-ants": 2048}
 #: Each game's own keys over the ones above, for both algorithms; every other game keeps them.
 #:
@@ -146,7 +147,8 @@ _N_STEPS = {"run-to-goal-ants": 2048}
 #: 68/72/82%, mean 74%), against ``zero`` 78/75/75% (mean 76%; before 85/75/60%, mean 73%),
 #: and no loss to ``zero`` at any checkpoint of two of the three. Over 200 games a run at the end
 #: (twenty-fourth round, ``benchmarks/final_games.py``, three hours): 68% against ``zero``
-#: (65%-72%) and 82% against ``random``; the 80% target is missed.
+#: (65%-72%) and 82% against ``random``; the 80% target is missed. With rollouts of 8,192 as
+#: well (:data:`_N_STEPS`, twenty-sixth round) two hours end at 83% and 72% (78% together).
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "run-to-goal-ants": {
         "seats": "separate",
