@@ -26,15 +26,16 @@ def test_the_preset_holds_the_recipe_for_both_algorithms_and_only_for_run_to_goa
     assert preset("RunToGoalAnts-v0")["game_kwargs"] == {"healthy_reward": 4.0}
 
 
-def test_the_mlp_recipe_collects_rollouts_of_8192_steps_and_the_other_games_keep_4096():
-    values = preset("RunToGoalAnts-v0", "ppo")
-    assert (values["n_envs"], values["n_steps"], values["batch_size"]) == (4, 2048, 512)
-    # the LSTM keeps its own length (one episode per env and rollout), unmeasured here
-    assert preset("RunToGoalAnts-v0", "recurrentppo")["n_steps"] == 512
-    for env_id in ("RunToGoalHumans-v0", "SumoAnts-v0", "SumoHumans-v0"):
+def test_the_ant_mlp_recipes_collect_rollouts_of_8192_steps_and_the_other_games_keep_4096():
+    for env_id in ("RunToGoalAnts-v0", "SumoAnts-v0"):
+        values = preset(env_id, "ppo")
+        assert (values["n_envs"], values["n_steps"], values["batch_size"]) == (4, 2048, 512)
+        # the LSTM keeps its own length (one episode per env and rollout), unmeasured here
+        assert preset(env_id, "recurrentppo")["n_steps"] == 512
+        entry = yaml.safe_load("\n".join(_zoo_entry(env_id, "ppo", values)))
+        assert entry[f"sb3_selfplay/{env_id}"]["n_steps"] == 2048
+    for env_id in ("RunToGoalHumans-v0", "SumoHumans-v0", "KickAndDefendKicker-v0"):
         assert preset(env_id, "ppo")["n_steps"] == 1024
-    entry = yaml.safe_load("\n".join(_zoo_entry("RunToGoalAnts-v0", "ppo", values)))
-    assert entry["sb3_selfplay/RunToGoalAnts-v0"]["n_steps"] == 2048
 
 
 def test_a_default_run_anneals_to_the_floor_and_pays_the_larger_survive_term(tmp_path):

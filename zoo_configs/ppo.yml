@@ -25,7 +25,7 @@ sb3_selfplay/SumoAnts-v0:
     reset_noise_floor: 1.0
     healthy_reward: 4.0
     fixed_opponents: {"zero": 0.25}
-  n_steps: 1024
+  n_steps: 2048
   batch_size: 512
   n_epochs: 6
   learning_rate: !!float 0.0003
