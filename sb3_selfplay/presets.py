@@ -151,7 +151,8 @@ _N_STEPS = {"run-to-goal-ants": 2048, "sumo-ants": 2048}
 #: and no loss to ``zero`` at any checkpoint of two of the three. Over 200 games a run at the end
 #: (twenty-fourth round, ``benchmarks/final_games.py``, three hours): 68% against ``zero``
 #: (65%-72%) and 82% against ``random``; the 80% target is missed. With rollouts of 8,192 as
-#: well (:data:`_N_STEPS`, twenty-sixth round) two hours end at 83% and 72% (78% together).
+#: well (:data:`_N_STEPS`, twenty-sixth round) two hours end at 83% and 72%, and a third
+#: (twenty-eighth round) at 82%: 79% together (76%-82%), the target reached in two of three.
 _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "run-to-goal-ants": {
         "seats": "separate",
