@@ -113,7 +113,8 @@ _DELTA = {"ant": 0.0, "humanoid": 0.5}
 #: (docs/benchmarks.md, fifth round): without it Run to Goal Ants' updates reached approx_kl
 #: 0.1-0.27 and a clip fraction of 0.5-0.6 once alpha had fallen; with 0.03 the hour ended at
 #: 75% against zero (68% without) and was as good or better at 6 of its 7 later checkpoints.
-#: Other games, and the LSTM, are unmeasured and keep every epoch.
+#: Sumo Ants with 0.03 (twenty-eighth round, one seed) ended lower (22% against zero over 200
+#: games; without it 30%) and keeps every epoch, as the other games and the LSTM (unmeasured).
 _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: PPO's rollout length per env (``n_steps``) where one was measured to help, for the MLP only
 #: (the LSTM's 512 covers an episode and is unmeasured here). Measured (docs/benchmarks.md,
