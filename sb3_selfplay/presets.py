@@ -121,10 +121,12 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: twenty-sixth round): Run to Goal Ants with rollouts of 8,192 steps (2048 x 4 envs) instead
 #: of 4,096 ended two one-hour seeds at 83% and 72% against ``zero`` over 200 games each (the
 #: 4,096 hours of the same seeds: 63% and 72%) and at 90% and 92% against ``random`` (85%,
-#: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``. Sumo Ants
-#: with 8,192 (twenty-seventh round, two one-hour seeds, 40 games a checkpoint) ended at 38%
-#: and 20% against ``zero`` (the 4,096 hours of the same seeds: 25% and 8%) and at 32% and 40%
-#: against ``random`` (38%, 28%); both Sumo targets are still missed.
+#: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``, and of 16,384
+#: (thirtieth round, the 72% seed only) at 79.5%, slower to 45 minutes; not kept on one seed.
+#: Sumo Ants with 8,192 (twenty-seventh round, two one-hour seeds, 40 games a checkpoint)
+#: ended at 38% and 20% against ``zero`` (the 4,096 hours of the same seeds: 25% and 8%) and
+#: at 32% and 40% against ``random`` (38%, 28%); both Sumo targets are still missed. With
+#: 16,384 (thirtieth round, seed 0) it ended lower (20% and 44% over 200 games; 8,192: 30%, 46%).
 _N_STEPS = {"run-to-goal-ants": 2048, "sumo-ants": 2048}
 #: Each game's own keys over the ones above, for both algorithms; every other game keeps them.
 #:
