@@ -91,7 +91,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short run for a smoke test")
     args = parser.parse_args()
     if args.quick:
-        args.timesteps, args.eval_games = 8192, 10
+        args.timesteps, args.eval_games = 16_384, 10  # one rollout of the preset
     out = Path(args.out)
     if out.exists():  # a fresh run: snapshots of an earlier run are other players
         shutil.rmtree(out)

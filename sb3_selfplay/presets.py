@@ -121,13 +121,15 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: twenty-sixth round): Run to Goal Ants with rollouts of 8,192 steps (2048 x 4 envs) instead
 #: of 4,096 ended two one-hour seeds at 83% and 72% against ``zero`` over 200 games each (the
 #: 4,096 hours of the same seeds: 63% and 72%) and at 90% and 92% against ``random`` (85%,
-#: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``, and of 16,384
-#: (thirtieth round, the 72% seed only) at 79.5%, slower to 45 minutes; not kept on one seed.
+#: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``. Rollouts of
+#: 16,384 (``n_steps`` 4096, thirtieth and thirty-first rounds, the same two seeds) ended them
+#: at 79.5% and 86.5% against ``zero`` (83% of 400 games, where 8,192 had 78%) and at 94% and
+#: 92% against ``random``, slower in the first half hour: Run to Goal Ants' preset since.
 #: Sumo Ants with 8,192 (twenty-seventh round, two one-hour seeds, 40 games a checkpoint)
 #: ended at 38% and 20% against ``zero`` (the 4,096 hours of the same seeds: 25% and 8%) and
 #: at 32% and 40% against ``random`` (38%, 28%); both Sumo targets are still missed. With
 #: 16,384 (thirtieth round, seed 0) it ended lower (20% and 44% over 200 games; 8,192: 30%, 46%).
-_N_STEPS = {"run-to-goal-ants": 2048, "sumo-ants": 2048}
+_N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: Each game's own keys over the ones above, for both algorithms; every other game keeps them.
 #:
 #: Run to Goal plays a policy per seat, as the paper's released Run to Goal agents. Measured

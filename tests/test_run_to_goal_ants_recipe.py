@@ -26,14 +26,15 @@ def test_the_preset_holds_the_recipe_for_both_algorithms_and_only_for_run_to_goa
     assert preset("RunToGoalAnts-v0")["game_kwargs"] == {"healthy_reward": 4.0}
 
 
-def test_the_ant_mlp_recipes_collect_rollouts_of_8192_steps_and_the_other_games_keep_4096():
-    for env_id in ("RunToGoalAnts-v0", "SumoAnts-v0"):
+def test_the_ant_mlp_recipes_collect_longer_rollouts_and_the_other_games_keep_4096():
+    # Run to Goal Ants: 16,384 steps a rollout; Sumo Ants: 8,192 (docs/benchmarks.md)
+    for env_id, n_steps in (("RunToGoalAnts-v0", 4096), ("SumoAnts-v0", 2048)):
         values = preset(env_id, "ppo")
-        assert (values["n_envs"], values["n_steps"], values["batch_size"]) == (4, 2048, 512)
+        assert (values["n_envs"], values["n_steps"], values["batch_size"]) == (4, n_steps, 512)
         # the LSTM keeps its own length (one episode per env and rollout), unmeasured here
         assert preset(env_id, "recurrentppo")["n_steps"] == 512
         entry = yaml.safe_load("\n".join(_zoo_entry(env_id, "ppo", values)))
-        assert entry[f"sb3_selfplay/{env_id}"]["n_steps"] == 2048
+        assert entry[f"sb3_selfplay/{env_id}"]["n_steps"] == n_steps
     for env_id in ("RunToGoalHumans-v0", "SumoHumans-v0", "KickAndDefendKicker-v0"):
         assert preset(env_id, "ppo")["n_steps"] == 1024
 

@@ -84,7 +84,7 @@ sb3_selfplay/RunToGoalAnts-v0:
     delta: 0.0
     seat: random
     healthy_reward: 4.0
-  n_steps: 2048
+  n_steps: 4096
   batch_size: 512
   n_epochs: 6
   learning_rate: !!float 0.0003
