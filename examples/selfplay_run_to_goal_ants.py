@@ -15,7 +15,7 @@ deterministic games (half from each seat):
 It prints both and saves ``<out>/training.png``.
 
     python examples/selfplay_run_to_goal_ants.py            # 400k steps, about 7 minutes on 2 cores
-    python examples/selfplay_run_to_goal_ants.py --quick    # about a minute
+    python examples/selfplay_run_to_goal_ants.py --quick    # one rollout of 8,192 per seat, ~30 s
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short run for a smoke test")
     args = parser.parse_args()
     if args.quick:
-        args.timesteps, args.eval_games = 16_384, 10  # one rollout of the preset
+        args.timesteps, args.eval_games = 8192, 10
     out = Path(args.out)
     if out.exists():  # a fresh run: snapshots of an earlier run are other players
         shutil.rmtree(out)
@@ -100,7 +100,12 @@ def main() -> None:
     # 1. The trainer: the preset (sb3_selfplay/presets.py) for this game, one PPO policy per
     #    seat (the paper's MLP, 2 x 128), 4 envs each, a snapshot every rollout, opponents
     #    drawn from the other seat's history (delta = 0 for ants), alpha annealed from 1.
-    with SelfPlayTrainer(ENV_ID, out / "run", seed=args.seed, progress_bar=True) as trainer:
+    # --quick: one rollout of 8,192 per seat (the preset's 16,384, one update, moved nothing
+    # measurable in 10 games; 8,192 is the preset of the twenty-sixth to thirtieth rounds)
+    hyperparams = {"n_steps": 2048} if args.quick else None
+    with SelfPlayTrainer(
+        ENV_ID, out / "run", hyperparams=hyperparams, seed=args.seed, progress_bar=True
+    ) as trainer:
         seats = {SYMMETRIC_ROLES.index(m.role): m for m in trainer.members}  # agent0, agent1
 
         def keep(tag: str) -> dict[int, Path]:
