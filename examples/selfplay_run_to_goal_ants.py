@@ -14,7 +14,7 @@ deterministic games (half from each seat):
 
 It prints both and saves ``<out>/training.png``.
 
-    python examples/selfplay_run_to_goal_ants.py            # 400k steps, about 7 minutes on 2 cores
+    python examples/selfplay_run_to_goal_ants.py            # 426k steps, about 7 minutes on 2 cores
     python examples/selfplay_run_to_goal_ants.py --quick    # one rollout of 8,192 per seat, ~30 s
 """
 

@@ -123,8 +123,8 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: 4,096 hours of the same seeds: 63% and 72%) and at 90% and 92% against ``random`` (85%,
 #: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``. Rollouts of
 #: 16,384 (``n_steps`` 4096, thirtieth and thirty-first rounds, the same two seeds) ended them
-#: at 79.5% and 86.5% against ``zero`` (83% of 400 games, where 8,192 had 78%) and at 94% and
-#: 92% against ``random``, slower in the first half hour: Run to Goal Ants' preset since.
+#: at 86.5% and 79.5% against ``zero`` (83% of 400 games, where 8,192 had 78%) and at 92% and
+#: 94% against ``random``, slower in the first half hour: Run to Goal Ants' preset since.
 #: Sumo Ants with 8,192 (twenty-seventh round, two one-hour seeds, 40 games a checkpoint)
 #: ended at 38% and 20% against ``zero`` (the 4,096 hours of the same seeds: 25% and 8%) and
 #: at 32% and 40% against ``random`` (38%, 28%); both Sumo targets are still missed. With
