@@ -124,7 +124,9 @@ _TARGET_KL = {"run-to-goal-ants": 0.03}
 #: 80%); rollouts of 2,048 (twenty-fifth round) ended at 42% against ``zero``. Rollouts of
 #: 16,384 (``n_steps`` 4096, thirtieth and thirty-first rounds, the same two seeds) ended them
 #: at 86.5% and 79.5% against ``zero`` (83% of 400 games, where 8,192 had 78%) and at 92% and
-#: 94% against ``random``, slower in the first half hour: Run to Goal Ants' preset since.
+#: 94% against ``random``, slower in the first half hour: Run to Goal Ants' preset since. A
+#: third seed (thirty-second round, seed 2) ended at 76.5% (its 8,192 hour: 82%): over three
+#: seeds 81% (485 of 600) against 8,192's 79% (474 of 600), no difference 600 games show.
 #: Sumo Ants with 8,192 (twenty-seventh round, two one-hour seeds, 40 games a checkpoint)
 #: ended at 38% and 20% against ``zero`` (the 4,096 hours of the same seeds: 25% and 8%) and
 #: at 32% and 40% against ``random`` (38%, 28%); both Sumo targets are still missed. With
