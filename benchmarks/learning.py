@@ -32,7 +32,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import default_zoo, machine_description, markdown_table, today  # noqa: E402
-from sb3_selfplay.envs import GAMES  # noqa: E402
+from sb3_selfplay.envs import GAMES, make_game  # noqa: E402
+from sb3_selfplay.envs.symmetry import HalfTurn  # noqa: E402
 
 import sb3_selfplay  # noqa: E402,F401
 from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
@@ -55,26 +56,40 @@ RELEASED = {
 
 #: game keyword arguments that change the observation: the checkpoints are played in the paper's
 #: game with these set as in training (their snapshots take that observation)
-OBSERVATION_KWARGS = ("egocentric_observation",)
+OBSERVATION_KWARGS = ("egocentric_observation", "seat_symmetric_observation")
 
 
 class _PaperObservation:
-    """A released agent in a game whose observation carries extra blocks after the paper's:
-    it sees the paper's part, the first ``observation_dim`` features (the extra blocks are
-    appended, so that part is a prefix).
+    """A released agent in a game whose observation differs from the paper's: it sees the
+    paper's part, the first ``observation_dim`` features (extra blocks are appended, so that
+    part is a prefix), in the world's own frame (a ``seat_symmetric_observation`` game turns
+    seat 1's; the turn is undone first).
 
     :param player: the released agent (a :class:`~sb3_selfplay.reference.ReferencePolicy`).
+    :param half_turn: the game's turn of the released agent's seat, or ``None``.
     """
 
-    def __init__(self, player: ReferencePolicy) -> None:
+    def __init__(self, player: ReferencePolicy, half_turn: HalfTurn | None = None) -> None:
         self.player, self.size = player, player.observation_dim
-        self.name = player.name
+        self.name, self.half_turn = player.name, half_turn
 
     def reset(self) -> None:
         self.player.reset()
 
     def act(self, observation: Any) -> Any:
+        if self.half_turn is not None:
+            observation = self.half_turn.undo(observation)
         return self.player.act(observation[: self.size])
+
+
+def _half_turn(game: str, seat: int, kwargs: dict[str, Any]) -> HalfTurn | None:
+    """The turn a ``seat_symmetric_observation`` game applies to ``seat``'s observation."""
+    if seat != 1 or not kwargs.get("seat_symmetric_observation"):
+        return None
+    built = make_game(game, parallel=False, **kwargs)
+    structure = built.observation_structures[seat]
+    built.close()
+    return HalfTurn(structure)
 
 
 def _observation_kwargs(out: Path) -> dict[str, Any]:
@@ -259,7 +274,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
             for seat in (0, 1):
                 ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
                 if kwargs:
-                    ref = _PaperObservation(ref)
+                    ref = _PaperObservation(ref, _half_turn(game, 1 - seat, kwargs))
                 learner = path if isinstance(path, str) else path[seat]
                 part = play_match(
                     game,

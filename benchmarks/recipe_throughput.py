@@ -15,7 +15,7 @@ does; a ``SubprocVecEnv`` member takes every core it finds.
 Usage::
 
     python benchmarks/recipe_throughput.py                         # Run to Goal Ants, ~4 min
-    python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 16:dummy 16:subproc
+    python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 4:thread 16:subproc
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ from _common import (
 
 from sb3_selfplay.trainer import Member, SelfPlayTrainer
 
-VEC_ENVS = ("dummy", "subproc")
+VEC_ENVS = ("dummy", "thread", "subproc")
 
 
 def parse_setup(text: str) -> tuple[int, str]:
-    """argparse type: ``N:dummy`` or ``N:subproc``."""
+    """argparse type: ``N:dummy``, ``N:thread`` or ``N:subproc``."""
     n_envs, _, vec_env = text.partition(":")
     if not n_envs.isdigit() or int(n_envs) < 1 or vec_env not in VEC_ENVS:
         raise argparse.ArgumentTypeError(

@@ -10,6 +10,7 @@ from ._checks import non_negative, unit_interval
 from .bodies import BODIES
 from .game import WIN_REWARD, GameResult, TwoPlayerGame
 from .scene import PhysicsOptions, Ring, Scene, build_scene
+from .symmetry import HalfTurn
 
 __all__ = ["SumoGame"]
 
@@ -98,6 +99,14 @@ class SumoGame(TwoPlayerGame):
         observation, which the released agents take. The paper's blocks hold the same facts
         in the world's frame (``opponent_relative_xy`` and ``torso_xmat``), so a policy must
         learn the rotation to steer; these hand it over (not the paper's).
+    :param seat_symmetric_observation: seat 1 reads the game turned by half a turn about the
+        ring's centre (:class:`~sb3_selfplay.envs.symmetry.HalfTurn`), and starts turned by pi
+        from seat 0 (the ants: yaw 2 pi where the paper's has pi for both, the same pose by the
+        ant's four-fold symmetry; the humanoids' starts are already half a turn apart). Both
+        seats then read the same numbers in mirrored states, so one policy plays either seat
+        and learns from both (not the paper's). Default ``False``: the paper's observation,
+        which the released agents take; the observation's size does not change, so a policy
+        trained with it plays seat 1 well only in a game built with it.
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
     The four optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
@@ -138,6 +147,7 @@ class SumoGame(TwoPlayerGame):
         practice_radius: float = 2.0,
         practice_start_distance: float = 1.8,
         egocentric_observation: bool = False,
+        seat_symmetric_observation: bool = False,
         **kwargs,
     ) -> None:
         if body not in BODIES:
@@ -189,10 +199,26 @@ class SumoGame(TwoPlayerGame):
                 f"egocentric_observation must be True or False, got {egocentric_observation!r}"
             )
         self.egocentric_observation = bool(egocentric_observation)
+        if not isinstance(seat_symmetric_observation, (bool, np.bool_)):
+            raise TypeError(
+                "seat_symmetric_observation must be True or False, got "
+                f"{seat_symmetric_observation!r}"
+            )
+        self.seat_symmetric_observation = bool(seat_symmetric_observation)
+        self._half_turn: HalfTurn | None = None
         self.practice_bout = False
         self.radius = (low + high) / 2.0
         self.contact_happened = False
         super().__init__(**kwargs)
+        if self.seat_symmetric_observation:
+            self._half_turn = HalfTurn(self.observation_structures[1])
+
+    def _start_yaw(self, seat: int) -> float:
+        yaw = _START_YAWS[self.body.name][0]
+        if self.seat_symmetric_observation:
+            # seat 0's plus pi exactly (2 pi, not 0, for the ants): the quaternion's sign matters
+            return yaw + np.pi * seat
+        return _START_YAWS[self.body.name][seat]
 
     def _build_scene(self) -> Scene:
         ring = Ring(radius=self.radius_range[1], height=self.RING_HEIGHT)
@@ -228,11 +254,11 @@ class SumoGame(TwoPlayerGame):
             x = self.uniform(x_low, x_high)
             y_lim = np.sqrt(max(radius**2 - x**2, 0.0))
             y = self.uniform(-y_lim + gap, y_lim - gap) if y_lim > gap else 0.0
-            self._place_agent(seat, x, y, self.drop_height, _START_YAWS[self.body.name][seat])
+            self._place_agent(seat, x, y, self.drop_height, self._start_yaw(seat))
 
     def _place_apart(self, distance: float) -> None:
         for seat, x in enumerate((-distance / 2, distance / 2)):
-            self._place_agent(seat, x, 0.0, self.drop_height, _START_YAWS[self.body.name][seat])
+            self._place_agent(seat, x, 0.0, self.drop_height, self._start_yaw(seat))
 
     def _on_reset(self) -> None:
         self.contact_happened = False
@@ -262,7 +288,10 @@ class SumoGame(TwoPlayerGame):
             # world -> torso frame: the transpose of the torso's rotation, on the ground offset
             to_torso = xmat.reshape(3, 3)[:2].T
             blocks += [to_torso @ offset, to_torso @ -my_xy]
-        return np.concatenate(blocks)
+        observation = np.concatenate(blocks)
+        if seat == 1 and self._half_turn is not None:
+            return self._half_turn(observation)
+        return observation
 
     def _observation_structure(self, seat: int) -> dict[str, int]:
         me, other = self.agents[seat], self.agents[1 - seat]

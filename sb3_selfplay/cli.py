@@ -753,9 +753,10 @@ def build_parser() -> argparse.ArgumentParser:
     preset_group.add_argument("--n-envs", type=_positive_int, default=None, help="envs per member")
     preset_group.add_argument(
         "--vec-env",
-        choices=("dummy", "subproc"),
+        choices=("dummy", "thread", "subproc"),
         default=None,
-        help="run each member's envs in this process or in subprocesses",
+        help="run each member's envs in this process, in its threads (MuJoCo releases the GIL: "
+        "one member on every core) or in subprocesses",
     )
     preset_group.add_argument(
         "--n-steps", type=_positive_int, default=None, help="rollout length per env"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import os
+import threading
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -404,6 +405,8 @@ class OpponentCache:
         self._misses = 0
         self.loads = 0
         self.hits = 0
+        # the views of a ThreadVecEnv share this cache from several threads
+        self._lock = threading.RLock()
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -411,14 +414,16 @@ class OpponentCache:
     @property
     def nbytes(self) -> int:
         """Bytes the cached entries count for now (see the class description)."""
-        self._recount()
-        return self._total
+        with self._lock:
+            self._recount()
+            return self._total
 
     def clear(self) -> None:
         """Drop every cached snapshot."""
-        self._entries.clear()
-        self._sizes.clear()
-        self._total = 0
+        with self._lock:
+            self._entries.clear()
+            self._sizes.clear()
+            self._total = 0
 
     def snapshot(self, path: str | os.PathLike[str]) -> Snapshot:
         """The loaded snapshot at ``path``, from the cache when it is unchanged on disk.
@@ -427,7 +432,10 @@ class OpponentCache:
         :return: the loaded snapshot (shared; do not modify)
         :raises SnapshotError: if the file is missing, corrupt or mismatched
         """
-        path = Path(path)
+        with self._lock:
+            return self._snapshot(Path(path))
+
+    def _snapshot(self, path: Path) -> Snapshot:
         try:
             stat = path.stat()
         except OSError as exc:

@@ -59,7 +59,14 @@ from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .sampling import validate_fixed_opponents
 from .store import SnapshotStore
-from .vec import WORKER_ERRORS, FailureRecorder, close_vec_env, normalize, worker_failure_message
+from .vec import (
+    WORKER_ERRORS,
+    FailureRecorder,
+    ThreadVecEnv,
+    close_vec_env,
+    normalize,
+    worker_failure_message,
+)
 
 __all__ = [
     "Member",
@@ -81,6 +88,9 @@ FINAL = "final"
 CHECKPOINTS = "checkpoints"
 LOGS = "logs"
 _NAMESPACE = "sb3_selfplay/"
+#: the preset's ``vec_env`` values: envs in the learner's process (``thread``: stepped in
+#: threads, vec.ThreadVecEnv) or a process each
+_VEC_ENVS = {"dummy": DummyVecEnv, "thread": ThreadVecEnv, "subproc": SubprocVecEnv}
 
 
 class TrainerError(ValueError):
@@ -232,7 +242,7 @@ class Member:
             env_kwargs["seat"] = "random"  # every snapshot must be able to play either seat
         else:  # a seat of a symmetric game is chosen by its role; asymmetric ids carry theirs
             env_kwargs["role"] = spec.role
-        vec_cls = SubprocVecEnv if hyperparams["vec_env"] == "subproc" else DummyVecEnv
+        vec_cls = _VEC_ENVS[hyperparams["vec_env"]]
         # a raising env writes its cause here, so a dead SubprocVecEnv worker is named
         self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
         venv = make_vec_env(
@@ -476,8 +486,10 @@ def _resolve_hyperparams(
             raise TrainerError(f"unknown hyperparameter {key!r}; known: {', '.join(PRESET_KEYS)}")
         if value is not None:
             values[key] = value
-    if values["vec_env"] not in ("dummy", "subproc"):
-        raise TrainerError(f"vec_env must be 'dummy' or 'subproc', got {values['vec_env']!r}")
+    if values["vec_env"] not in _VEC_ENVS:
+        raise TrainerError(
+            f"vec_env must be one of {', '.join(map(repr, _VEC_ENVS))}, got {values['vec_env']!r}"
+        )
     rollout = int(values["n_steps"]) * int(values["n_envs"])
     if (overrides or {}).get("batch_size") is None:  # the preset's batch fits any rollout
         values["batch_size"] = min(int(values["batch_size"]), rollout)

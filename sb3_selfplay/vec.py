@@ -10,6 +10,12 @@ never answer: with the results of some workers already read, ``close()`` blocks 
   name the cause (:func:`worker_failure_message`);
 * :func:`close_vec_env`, which closes any VecEnv and never blocks on a dead or busy worker.
 
+:class:`ThreadVecEnv` steps a ``DummyVecEnv``'s envs in threads of one process: MuJoCo's
+``mj_step`` releases the GIL, so one learner's envs step on every core without a process
+each (``benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 8:thread`` on 2 cores: a
+self-play member's steps/s, its update included, 1.27x with 8 envs in threads; the policy's
+forward, the update and the envs' Python stay on one core at a time).
+
 Use::
 
     report_dir = tempfile.mkdtemp()
@@ -28,15 +34,27 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from copy import deepcopy
 from pathlib import Path
 from typing import Any
 
 import gymnasium
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
+import numpy as np
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    SubprocVecEnv,
+    VecEnv,
+    VecEnvWrapper,
+    VecNormalize,
+)
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 __all__ = [
     "WORKER_ERRORS",
     "FailureRecorder",
+    "ThreadVecEnv",
     "close_vec_env",
     "normalize",
     "worker_failure_message",
@@ -46,6 +64,58 @@ __all__ = [
 WORKER_ERRORS: tuple[type[BaseException], ...] = (EOFError, ConnectionError)
 
 _REPORT_SUFFIX = ".failure.txt"
+
+
+class ThreadVecEnv(DummyVecEnv):
+    """A ``DummyVecEnv`` whose ``step`` runs the envs in threads, each thread a fixed share.
+
+    Env ``i`` is stepped (and reset at its episode's end) by thread ``i % threads`` and writes
+    only its own slots of the buffers, so the results are those of ``DummyVecEnv``, whatever
+    the threads' timing. The envs must not share unguarded state (the self-play views share
+    only their process's opponent cache, which locks). An exception in an env is raised here,
+    as ``DummyVecEnv`` raises it.
+
+    :param env_fns: functions that build the envs
+    :param threads: number of threads; default: the process's usable cores, at most the envs
+    """
+
+    def __init__(self, env_fns: list[Callable[[], gymnasium.Env]], threads: int | None = None):
+        super().__init__(env_fns)
+        if threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+        self.threads = min(int(threads), self.num_envs)
+        self._shares: list[Sequence[int]] = [
+            range(t, self.num_envs, self.threads) for t in range(self.threads)
+        ]
+        self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="ThreadVecEnv")
+
+    def _step_share(self, indices: Sequence[int]) -> None:
+        for env_idx in indices:  # DummyVecEnv.step_wait's body, for these envs only
+            env = self.envs[env_idx]
+            obs, reward, terminated, truncated, info = env.step(self.actions[env_idx])
+            self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
+            self.buf_dones[env_idx] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if self.buf_dones[env_idx]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[env_idx] = env.reset()
+            self._save_obs(env_idx, obs)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        for future in [self._pool.submit(self._step_share, share) for share in self._shares]:
+            future.result()  # re-raises an env's exception
+        return (
+            self._obs_from_buf(),
+            np.copy(self.buf_rews),
+            np.copy(self.buf_dones),
+            deepcopy(self.buf_infos),
+        )
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)
+        super().close()
 
 
 class FailureRecorder(gymnasium.Wrapper):
