@@ -194,8 +194,8 @@ def _build_game(game: str, max_steps: int | None) -> TwoPlayerGame:
     return make_game(game, parallel=False, **_game_kwargs(max_steps))
 
 
-def _game_kwargs(max_steps: int | None) -> dict[str, Any]:
-    return {} if max_steps is None else {"max_steps": max_steps}
+def _game_kwargs(max_steps: int | None, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    return {**(extra or {}), **({} if max_steps is None else {"max_steps": max_steps})}
 
 
 def _load_player(spec: str, game: str, seat: int | None) -> Any:
@@ -518,10 +518,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             seat_a=seat_a,
             seed=args.seed,
             deterministic=not args.stochastic,
-            game_kwargs=_game_kwargs(args.max_steps),
+            game_kwargs=_game_kwargs(args.max_steps, args.game_kwargs),
             progress=not args.no_progress_bar,
         )
-    except ValueError as exc:  # a snapshot or reference player that does not fit the game
+    except (TypeError, ValueError) as exc:  # a player that does not fit the game, a bad kwarg
         raise CLIError(str(exc)) from exc
     seats = "alternating seats" if seat_a == "alternate" else f"{label_a} on seat {seat_a}"
     print(f"{label_a} vs {label_b} in {args.game} ({seats}):")
@@ -574,10 +574,10 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
             n_games=args.games,
             seed=args.seed,
             deterministic=not args.stochastic,
-            game_kwargs=_game_kwargs(args.max_steps),
+            game_kwargs=_game_kwargs(args.max_steps, args.game_kwargs),
             progress=not args.no_progress_bar,
         )
-    except ValueError as exc:
+    except (TypeError, ValueError) as exc:
         raise CLIError(str(exc)) from exc
     cls = GAMES[args.game][0]
     symmetric, roles = cls.symmetric, cls.roles
@@ -668,6 +668,14 @@ def _add_match_options(parser: argparse.ArgumentParser, games_default: int) -> N
         type=_positive_int,
         default=None,
         help="episode length limit of the game (default: the game's own)",
+    )
+    parser.add_argument(
+        "--game-kwargs",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="keyword arguments of the game, as the players' run had them where they change "
+        "the observation, e.g. '{\"seat_symmetric_observation\": true}' (default: the paper's)",
     )
     parser.add_argument(
         "--stochastic",

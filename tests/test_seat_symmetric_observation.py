@@ -160,3 +160,20 @@ def test_one_shared_policy_trains_on_both_seats_and_plays_either(tmp_path):
     np.testing.assert_allclose(observation, game._observe(1), rtol=1e-6, atol=1e-6)
     assert observation[0] < 0  # seat 1 stands at x > 0 and reads itself on seat 0's half
     env.close()
+
+
+def test_evaluate_and_crossplay_take_the_game_kwargs(capsys):
+    from sb3_selfplay.cli import main
+
+    short = ["--games", "2", "--max-steps", "5", "--no-progress-bar"]
+    turned = ["--game-kwargs", '{"seat_symmetric_observation": true}']
+    assert main(["evaluate", "sumo-ants", "random", "zero", *short, *turned]) == 0
+    assert "2 games:" in capsys.readouterr().out
+    # the value reaches the game: a bad one is the game's own error, named
+    for command in (
+        ["evaluate", "sumo-ants", "random", "zero"],
+        ["crossplay", "sumo-ants", "random", "zero"],
+    ):
+        bad = ["--game-kwargs", '{"seat_symmetric_observation": "yes"}']
+        assert main([*command, *short, *bad]) == 2
+        assert "seat_symmetric_observation must be True or False" in capsys.readouterr().err
