@@ -355,6 +355,13 @@ class TwoPlayerGame:
         observations = (self._observe(0), self._observe(1))
         return observations, result is not None, False, infos
 
+    @property
+    def observation_tag(self) -> str:
+        """The game as a snapshot trained in it records it: the name, with a suffix where a
+        game keyword changes how the world is read but not the observation's size (Sumo's
+        ``seat_symmetric_observation``), so that such a snapshot is refused elsewhere."""
+        return self.name
+
     def render(self) -> np.ndarray | None:
         """An RGB image of both agents and the arena (``render_mode="rgb_array"``)."""
         if self.render_mode is None:

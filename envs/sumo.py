@@ -105,8 +105,9 @@ class SumoGame(TwoPlayerGame):
         ant's four-fold symmetry; the humanoids' starts are already half a turn apart). Both
         seats then read the same numbers in mirrored states, so one policy plays either seat
         and learns from both (not the paper's). Default ``False``: the paper's observation,
-        which the released agents take; the observation's size does not change, so a policy
-        trained with it plays seat 1 well only in a game built with it.
+        which the released agents take. The observation's size does not change, so the game's
+        :attr:`observation_tag` (``"sumo-ants:half-turn"``) is what its snapshots record, and
+        games built without it refuse them (and the other way round).
     :param kwargs: see :class:`~sb3_selfplay.envs.game.TwoPlayerGame`.
 
     The four optional terms are not the paper's. ``reward_gap`` pays for staying close, as the
@@ -212,6 +213,10 @@ class SumoGame(TwoPlayerGame):
         super().__init__(**kwargs)
         if self.seat_symmetric_observation:
             self._half_turn = HalfTurn(self.observation_structures[1])
+
+    @property
+    def observation_tag(self) -> str:
+        return self.name + (":half-turn" if self.seat_symmetric_observation else "")
 
     def _start_yaw(self, seat: int) -> float:
         yaw = _START_YAWS[self.body.name][0]

@@ -96,6 +96,19 @@ def _progress_bar(iterable: Iterable[Any], desc: str, total: int | None = None) 
         return tqdm(iterable, desc=desc, total=total)
 
 
+def _check_trained_for(player: Any, game: TwoPlayerGame) -> None:
+    """Refuse a snapshot player whose header names another game (or another reading of it:
+    :attr:`~sb3_selfplay.envs.game.TwoPlayerGame.observation_tag`)."""
+    snapshot = getattr(player, "snapshot", None)
+    info = getattr(snapshot, "info", None)
+    trained_for = getattr(info, "game", None)
+    if trained_for is not None and trained_for != game.observation_tag:
+        raise ValueError(
+            f"snapshot {info.path} was trained for {trained_for!r}; this game is "
+            f"{game.observation_tag!r} (build it with the run's game kwargs)"
+        )
+
+
 def _for_seat(player: Any, seat: int, what: str) -> Any:
     """The player of ``seat``: itself, or its entry when it is a mapping seat -> player."""
     if not isinstance(player, Mapping):
@@ -157,6 +170,8 @@ def play_match(
             deterministic=deterministic,
             seed=seed + 1,
         )
+        for player in (a, b):
+            _check_trained_for(player, env)
         players[s] = (a, b)
     result = MatchResult()
     games: Iterable[int] = range(n_games)

@@ -175,7 +175,7 @@ class SelfPlayEnv(gymnasium.Env):
                 action_space=act_space,
                 names=self.pool,
                 deterministic=self.opponent_deterministic,
-                game=self.game.name,
+                game=self.game.observation_tag,
                 cache=shared_cache(self, self.cache_size, obs_space, act_space),
                 fixed_opponents=self.fixed_opponents,
             )
@@ -250,15 +250,15 @@ class SelfPlayEnv(gymnasium.Env):
             in a symmetric game with ``seat="random"`` (the policy plays either seat)
         """
         role = None if self._seat_choice == "random" else self.game.roles[self.seat]
-        return {"game": self.game.name, "role": role}
+        return {"game": self.game.observation_tag, "role": role}
 
     # ------------------------------------------------------------------------ helpers
     def _check_snapshot_fits(self, info: SnapshotInfo) -> None:
         """Refuse a fixed snapshot opponent trained for another game or another role."""
-        if info.game is not None and info.game != self.game.name:
+        if info.game is not None and info.game != self.game.observation_tag:
             raise ValueError(
                 f"snapshot {info.path} was trained for {info.game!r}; this env "
-                f"plays {self.game.name!r}"
+                f"plays {self.game.observation_tag!r}"
             )
         seats = (0, 1) if self._seat_choice == "random" else (1 - self.seat,)
         for seat in seats:

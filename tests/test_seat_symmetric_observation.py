@@ -143,6 +143,14 @@ def test_a_value_other_than_true_or_false_is_refused(bad):
         make_game("sumo-ants", parallel=False, seat_symmetric_observation=bad)
 
 
+def _a_paper_snapshot(tmp_path):
+    with SelfPlayTrainer("SumoHumans-v0", tmp_path / "paper", hyperparams=TINY) as trainer:
+        trainer.learn(ROLLOUT)
+    store = SnapshotStore(tmp_path / "paper" / STORE)
+    (name,) = store.names()
+    return store.path(name, store.latest_version(name))
+
+
 def test_one_shared_policy_trains_on_both_seats_and_plays_either(tmp_path):
     hyper = {**TINY, "seats": "shared", "game_kwargs": {"seat_symmetric_observation": True}}
     with SelfPlayTrainer("SumoHumans-v0", tmp_path / "run", hyperparams=hyper) as trainer:
@@ -153,6 +161,19 @@ def test_one_shared_policy_trains_on_both_seats_and_plays_either(tmp_path):
     kwargs = {"seat_symmetric_observation": True, "max_steps": 20}
     result = play_match("sumo-humans", snapshot, "zero", n_games=2, game_kwargs=kwargs)
     assert result.n == 2
+    # it reads seat 1 turned: the game without the half turn refuses it, naming both readings
+    refused = "trained for 'sumo-humans:half-turn'; this game is 'sumo-humans'"
+    with pytest.raises(ValueError, match=refused):
+        play_match("sumo-humans", snapshot, "zero", n_games=1, game_kwargs={"max_steps": 20})
+    with pytest.raises(ValueError, match="this env plays 'sumo-humans'"):
+        gymnasium.make("sb3_selfplay/SumoHumans-v0", opponent=str(snapshot))
+    paper_snapshot = _a_paper_snapshot(tmp_path)
+    with pytest.raises(ValueError, match="this env plays 'sumo-humans:half-turn'"):
+        gymnasium.make(
+            "sb3_selfplay/SumoHumans-v0",
+            opponent=str(paper_snapshot),
+            seat_symmetric_observation=True,
+        )
     env = gymnasium.make("sb3_selfplay/SumoAnts-v0", seat_symmetric_observation=True, seat=1)
     observation, _ = env.reset(seed=0)
     game = env.unwrapped.game
