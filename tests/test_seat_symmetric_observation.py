@@ -53,12 +53,18 @@ def _mirror_into(source, target) -> None:
         mujoco.mj_rnePostConstraint(game.model, game.data)  # cfrc_ext, as after a step
 
 
-@pytest.mark.parametrize("name", GAMES)
-def test_seat_1_reads_what_seat_0_reads_in_the_mirrored_state(name):
+def _two_turned_games(name: str, seed: int):
+    """Two games with the half turn, reset with different seeds (so they start apart)."""
     game = make_game(name, parallel=False, seat_symmetric_observation=True)
     mirrored = make_game(name, parallel=False, seat_symmetric_observation=True)
-    game.reset(seed=5)
-    mirrored.reset(seed=6)
+    game.reset(seed=seed)
+    mirrored.reset(seed=seed + 1)
+    return game, mirrored
+
+
+@pytest.mark.parametrize("name", GAMES)
+def test_seat_1_reads_what_seat_0_reads_in_the_mirrored_state(name):
+    game, mirrored = _two_turned_games(name, seed=5)
     rng = np.random.default_rng(0)
     for _ in range(20):  # moving bodies, contacts with the ring: every block nonzero
         game.step(tuple(rng.uniform(-0.4, 0.4, size=space.shape) for space in game.action_spaces))
@@ -101,10 +107,7 @@ def test_both_seats_start_with_the_same_orientations(name):
 
 @pytest.mark.parametrize("name", GAMES)
 def test_swapped_actions_play_the_mirrored_game(name):
-    game = make_game(name, parallel=False, seat_symmetric_observation=True)
-    mirrored = make_game(name, parallel=False, seat_symmetric_observation=True)
-    game.reset(seed=2)
-    mirrored.reset(seed=3)
+    game, mirrored = _two_turned_games(name, seed=2)
     _mirror_into(game, mirrored)
     rng = np.random.default_rng(1)
     for _ in range(30):
