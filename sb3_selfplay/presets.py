@@ -187,6 +187,14 @@ _GAME_RECIPES: dict[str, dict[str, Any]] = {
         },
     },
 }
+#: game keywords of a game's rl-zoo3 entry on top of the preset's. rl-zoo3 trains one model for
+#: both seats (``seat: random``), where ``sb3-selfplay train`` trains Sumo Ants' seats apart; Sumo's
+#: half turn (``seat_symmetric_observation``) lets one model learn the game once. Measured
+#: (docs/benchmarks.md, thirty-third round, seed 0, one policy for both seats in Sumo Ants'
+#: recipe): with it 23% against ``zero`` and 38% against ``random`` over 200 games, as the
+#: preset's two policies per seat; without it 2% and 19% (3.36M timesteps).
+_ZOO_GAME_KWARGS: dict[str, dict[str, Any]] = {"sumo-ants": {"seat_symmetric_observation": True}}
+
 #: values of the ``seats`` key
 SEATS = ("shared", "separate")
 
@@ -336,7 +344,8 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     env_kwargs = [f"    delta: {values['delta']}"]
     if spec.role is None:
         env_kwargs.append("    seat: random")
-    env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
+    game_kwargs = {**values["game_kwargs"], **_ZOO_GAME_KWARGS.get(spec.game, {})}
+    env_kwargs += [f"    {key}: {value}" for key, value in game_kwargs.items()]
     if values["fixed_opponents"]:
         env_kwargs.append(f"    fixed_opponents: {json.dumps(values['fixed_opponents'])}")
     # written only where not the preset's (SB3's default)

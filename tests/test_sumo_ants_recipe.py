@@ -67,6 +67,11 @@ def test_the_zoo_entry_carries_the_recipe_to_the_callback_and_the_envs():
     entry = parsed["sb3_selfplay/SumoAnts-v0"]
     assert {key: entry["env_kwargs"][key] for key in SHAPING} == SHAPING
     assert entry["env_kwargs"]["fixed_opponents"] == {"zero": 0.25}
+    # rl-zoo3's one model plays both seats: the half turn, which the trainer's per-seat
+    # policies do not need (the preset's own game kwargs leave it out)
+    assert entry["env_kwargs"]["seat"] == "random"
+    assert entry["env_kwargs"]["seat_symmetric_observation"] is True
+    assert "seat_symmetric_observation" not in preset("SumoAnts-v0")["game_kwargs"]
     assert "epsilon=0.01" in entry["normalize"]
     kwargs = entry["callback"][0]["sb3_selfplay.callbacks.SelfPlayCallback"]
     callback = SelfPlayCallback("store", **kwargs)  # what rl-zoo3 builds from the entry

@@ -24,6 +24,7 @@ sb3_selfplay/SumoAnts-v0:
     push_reward_weight: 3.0
     reset_noise_floor: 1.0
     healthy_reward: 4.0
+    seat_symmetric_observation: True
     fixed_opponents: {"zero": 0.25}
   n_steps: 2048
   batch_size: 512
