@@ -264,6 +264,8 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     have_released = bool(released) and all(p.is_file() for p in released.values())
     half = max(1, args.games // 2)
     kwargs = _observation_kwargs(out)
+    # the released agent of seat 1 - s reads its observation unturned; the same for every row
+    half_turns = {seat: _half_turn(game, 1 - seat, kwargs) for seat in (0, 1)}
     for row in rows:
         path = _player(row)
         for fixed, seed in (("zero", 1000), ("random", 2000)):
@@ -274,7 +276,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
             for seat in (0, 1):
                 ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
                 if kwargs:
-                    ref = _PaperObservation(ref, _half_turn(game, 1 - seat, kwargs))
+                    ref = _PaperObservation(ref, half_turns[seat])
                 learner = path if isinstance(path, str) else path[seat]
                 part = play_match(
                     game,
