@@ -40,7 +40,12 @@ from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E
 from sb3_selfplay.reference import ReferencePolicy, load_reference_agent  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
 from sb3_selfplay.store import SnapshotStore  # noqa: E402
-from sb3_selfplay.trainer import RUN_FILE, STORE, SelfPlayTrainer, train_in_workers  # noqa: E402
+from sb3_selfplay.trainer import (  # noqa: E402
+    STORE,
+    SelfPlayTrainer,
+    observation_kwargs,
+    train_in_workers,
+)
 
 #: the released agent each game is measured against: file name per seat it plays
 RELEASED = {
@@ -53,10 +58,6 @@ RELEASED = {
         1: "agent-zoo_sumo_ants_agent_parameters-v1.pkl",
     },
 }
-
-#: game keyword arguments that change the observation: the checkpoints are played in the paper's
-#: game with these set as in training (their snapshots take that observation)
-OBSERVATION_KWARGS = ("egocentric_observation", "seat_symmetric_observation")
 
 
 class _PaperObservation:
@@ -93,11 +94,9 @@ def _half_turn(game: str, seat: int, kwargs: dict[str, Any]) -> HalfTurn | None:
 
 
 def _observation_kwargs(out: Path) -> dict[str, Any]:
-    """The run's :data:`OBSERVATION_KWARGS`, from its ``run.json`` (the rest of its game kwargs
+    """The run's observation kwargs (``trainer.OBSERVATION_KWARGS``; the rest of its game kwargs
     shape the reward or the curriculum: the checkpoints are measured in the paper's game)."""
-    hyperparams = json.loads((out / "run" / RUN_FILE).read_text())["hyperparams"]
-    game_kwargs = hyperparams.get("game_kwargs") or {}
-    return {key: game_kwargs[key] for key in OBSERVATION_KWARGS if key in game_kwargs}
+    return observation_kwargs(out / "run")
 
 
 def _rss_mb() -> tuple[float, float]:

@@ -2,9 +2,12 @@
 
 One member of a self-play run (``SelfPlayTrainer``: the preset, a snapshot every rollout,
 opponents drawn from the store) trains in each setup, ``n_envs`` envs in a ``DummyVecEnv`` or
-a ``SubprocVecEnv``. Every setup keeps the rollout at ``--rollout`` timesteps (``n_steps`` is
-``rollout / n_envs``), so each update sees as many samples and only the cost of collecting
-them changes. The setups are timed interleaved (the order rotates every round) so that drift
+a ``SubprocVecEnv``, ``S`` of them seats of self-matches where a setup says ``N:VEC:S``
+(``self_match.SelfMatchVecEnv``: the member plays both seats of a game, two samples a game
+step; one policy for both seats, ``seats`` ``shared``). Every setup keeps the rollout at
+``--rollout`` timesteps (``n_steps`` is ``rollout / n_envs``), so each update sees as many
+samples and only the cost of collecting them changes. The setups are timed interleaved (the
+order rotates every round) so that drift
 and the load of the machine hit all alike; per setup the median over ``--repeats`` timed
 rounds of ``--rollouts`` rollouts (collection and update) is reported, after one untimed
 rollout, and its ratio to the first setup.
@@ -16,6 +19,7 @@ Usage::
 
     python benchmarks/recipe_throughput.py                         # Run to Goal Ants, ~4 min
     python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 4:thread 16:subproc
+    python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 8:thread 8:thread:4 8:thread:8
 """
 
 from __future__ import annotations
@@ -42,25 +46,35 @@ from sb3_selfplay.trainer import Member, SelfPlayTrainer
 VEC_ENVS = ("dummy", "thread", "subproc")
 
 
-def parse_setup(text: str) -> tuple[int, str]:
-    """argparse type: ``N:dummy``, ``N:thread`` or ``N:subproc``."""
-    n_envs, _, vec_env = text.partition(":")
-    if not n_envs.isdigit() or int(n_envs) < 1 or vec_env not in VEC_ENVS:
+def parse_setup(text: str) -> tuple[int, str, int]:
+    """argparse type: ``N:dummy``, ``N:thread`` or ``N:subproc``, then optionally ``:S``, the
+    envs that are seats of self-matches."""
+    n_envs, _, rest = text.partition(":")
+    vec_env, _, self_matches = rest.partition(":")
+    if (
+        not n_envs.isdigit()
+        or int(n_envs) < 1
+        or vec_env not in VEC_ENVS
+        or not (self_matches == "" or self_matches.isdigit())
+    ):
         raise argparse.ArgumentTypeError(
-            f"expected N_ENVS:VEC_ENV with VEC_ENV one of {list(VEC_ENVS)}, got {text!r}"
+            f"expected N_ENVS:VEC_ENV[:SELF_MATCH_ENVS] with VEC_ENV one of {list(VEC_ENVS)}, "
+            f"got {text!r}"
         )
-    return int(n_envs), vec_env
+    return int(n_envs), vec_env, int(self_matches or 0)
 
 
 def build_trainer(
-    env_id: str, folder: Path, n_envs: int, vec_env: str, rollout: int
+    env_id: str, folder: Path, n_envs: int, vec_env: str, self_matches: int, rollout: int
 ) -> SelfPlayTrainer:
     """A fresh run of ``env_id`` in ``folder`` with this setup. Every member is built, so each
     has its initial snapshot in the store and the first one, the one timed, plays frozen
     opponents (a Run to Goal member draws the other seat's)."""
     if rollout % n_envs:
         raise SystemExit(f"--rollout {rollout} is not a multiple of n_envs {n_envs}")
-    hyperparams = {"n_envs": n_envs, "n_steps": rollout // n_envs, "vec_env": vec_env}
+    hyperparams: dict = {"n_envs": n_envs, "n_steps": rollout // n_envs, "vec_env": vec_env}
+    if self_matches:
+        hyperparams.update(self_match_envs=self_matches, seats="shared")
     return SelfPlayTrainer(env_id, folder, hyperparams=hyperparams, seed=0)
 
 
@@ -71,8 +85,9 @@ def main(argv: list[str] | None = None) -> int:
         "--setups",
         nargs="+",
         type=parse_setup,
-        default=[(4, "dummy"), (8, "dummy"), (16, "dummy"), (32, "dummy"), (16, "subproc")],
-        help="N_ENVS:VEC_ENV per setup; the first is the reference of the ratios",
+        default=[(4, "dummy", 0), (8, "dummy", 0), (16, "dummy", 0), (32, "dummy", 0)]
+        + [(16, "subproc", 0)],
+        help="N_ENVS:VEC_ENV[:SELF_MATCH_ENVS] per setup; the first is the reference of the ratios",
     )
     parser.add_argument("--rollout", type=positive_int, default=4096, help="timesteps")
     parser.add_argument("--rollouts", type=positive_int, default=2, help="per timed round")
@@ -82,14 +97,16 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)  # as the trainer's workers: small networks, envs on the cores
 
     started = time.perf_counter()
-    names = [f"{n}:{vec}" for n, vec in args.setups]
+    names = [f"{n}:{vec}" + (f":{sm}" if sm else "") for n, vec, sm in args.setups]
     trainers: list[SelfPlayTrainer] = []
     members: dict[str, Member] = {}
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            for name, (n_envs, vec_env) in zip(names, args.setups, strict=True):
+            for name, (n_envs, vec_env, sm) in zip(names, args.setups, strict=True):
                 folder = Path(tmp) / name.replace(":", "-")
-                trainers.append(build_trainer(args.env_id, folder, n_envs, vec_env, args.rollout))
+                trainers.append(
+                    build_trainer(args.env_id, folder, n_envs, vec_env, sm, args.rollout)
+                )
                 members[name] = trainers[-1].members[0]
                 members[name].train_rollouts(1)  # warm up: first snapshots, caches, imports
 
@@ -111,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             " ".join(f"{v:.0f}" for v in results[name]),
             f"{median(results[name]) / reference:.2f}",
         ]
-        for name, (n_envs, _) in zip(names, args.setups, strict=True)
+        for name, (n_envs, _, _) in zip(names, args.setups, strict=True)
     ]
     header = ["n_envs:vec_env", "n_steps", "steps/s (median)", "rounds", f"vs {names[0]}"]
     setup = (

@@ -368,6 +368,7 @@ _PRESET_FLAGS = {
     "opponent_mass_start": "opponent_mass_start",
     "snapshot_every": "snapshot_every",
     "seats": "seats",
+    "self_match_envs": "self_match_envs",
     "game_kwargs": "game_kwargs",
     "fixed_opponents": "fixed_opponents",
     "fixed_opponents_start": "fixed_opponents_start",
@@ -864,6 +865,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="symmetric games: one policy for both seats (shared) or one per seat (separate; "
         "the preset's choice for Run to Goal and Sumo Ants)",
+    )
+    preset_group.add_argument(
+        "--self-match-envs",
+        type=_int_at_least(0),
+        default=None,
+        metavar="S",
+        help="of a member's --n-envs, this many (even) are seats of games it plays against "
+        "itself, two samples a game step (needs --seats shared; not the paper's)",
     )
     preset_group.add_argument(
         "--game-kwargs",

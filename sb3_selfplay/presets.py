@@ -95,6 +95,12 @@ _COMMON: dict[str, Any] = {
     # who plays the two seats of a symmetric game: "shared" (one policy, a random seat every
     # episode) or "separate" (one policy per seat); per game in _GAME_RECIPES
     "seats": "shared",
+    # how many of a member's n_envs are seats of self-matches (self_match.SelfMatchVecEnv;
+    # not the paper's): games in which the member plays both seats with its current policy,
+    # two samples a game step, next to views against snapshot opponents. Even; needs one
+    # policy for both seats ("seats": "shared") of a symmetric game and envs in the member's
+    # process (vec_env "dummy" or "thread"). 0: every env is a view
+    "self_match_envs": 0,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},

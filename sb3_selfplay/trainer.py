@@ -51,13 +51,14 @@ import numpy as np
 import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import KVWriter, Logger
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from .callbacks import SelfPlayCallback
 from .envs import GAMES, SYMMETRIC_ROLES, make_game
 from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .sampling import validate_fixed_opponents
+from .self_match import self_match_vec_env
 from .store import SnapshotStore
 from .vec import (
     WORKER_ERRORS,
@@ -82,6 +83,9 @@ __all__ = [
 _logger = logging.getLogger(__name__)
 
 RUN_FILE = "run.json"
+#: game keyword arguments that change what a seat observes: a run's snapshots only play a game
+#: built with them as in training (the rest of its game kwargs shape the reward or the start)
+OBSERVATION_KWARGS = ("egocentric_observation", "seat_symmetric_observation")
 RUN_FORMAT = 1
 STORE = "store"
 FINAL = "final"
@@ -245,15 +249,30 @@ class Member:
         vec_cls = _VEC_ENVS[hyperparams["vec_env"]]
         # a raising env writes its cause here, so a dead SubprocVecEnv worker is named
         self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
-        venv = make_vec_env(
-            "sb3_selfplay:" + spec.env_id,
-            n_envs=int(hyperparams["n_envs"]),
-            seed=seed,
-            vec_env_cls=vec_cls,
-            env_kwargs=env_kwargs,
-            wrapper_class=FailureRecorder,
-            wrapper_kwargs={"directory": self.failure_dir},
-        )
+        # .get: runs made before the key existed have no self-matches
+        self_match_envs = int(hyperparams.get("self_match_envs", 0))
+        venv: VecEnv
+        if self_match_envs:
+            venv = self_match_vec_env(
+                spec.env_id,
+                n_envs=int(hyperparams["n_envs"]),
+                self_match_envs=self_match_envs,
+                seed=seed,
+                env_kwargs=env_kwargs,
+                wrapper_class=FailureRecorder,
+                wrapper_kwargs={"directory": self.failure_dir},
+                threads=None if hyperparams["vec_env"] == "thread" else 1,
+            )
+        else:
+            venv = make_vec_env(
+                "sb3_selfplay:" + spec.env_id,
+                n_envs=int(hyperparams["n_envs"]),
+                seed=seed,
+                vec_env_cls=vec_cls,
+                env_kwargs=env_kwargs,
+                wrapper_class=FailureRecorder,
+                wrapper_kwargs={"directory": self.failure_dir},
+            )
         # .get: runs made before norm_epsilon existed used SB3's default
         self.venv = normalize(
             venv, hyperparams["gamma"], float(hyperparams.get("norm_epsilon", 1e-8))
@@ -534,12 +553,38 @@ def _resolve_hyperparams(
     if int(values["batch_size"]) < 2:
         raise TrainerError(f"batch_size must be >= 2, got {values['batch_size']}")
     _check_game_kwargs(env_id, values["game_kwargs"])
+    _check_self_matches(env_id, values)
     try:
         values["fixed_opponents"] = validate_fixed_opponents(values["fixed_opponents"])
     except (TypeError, ValueError) as exc:
         raise TrainerError(str(exc)) from exc
     _check_opponent_schedule(values)
     return values
+
+
+def _check_self_matches(env_id: str, values: dict[str, Any]) -> None:
+    """Check ``self_match_envs``: even, at most ``n_envs``, and only where one policy plays both
+    seats of a symmetric game with its envs in its own process."""
+    _check_integer(values, "self_match_envs", 0)
+    count = int(values["self_match_envs"])
+    if not count:
+        return
+    if count % 2 or count > int(values["n_envs"]):
+        raise TrainerError(
+            f"self_match_envs must be even and at most n_envs ({values['n_envs']}), got {count}"
+        )
+    if ENV_IDS[_short_id(env_id)].role is not None:
+        raise TrainerError(f"self_match_envs needs a symmetric game; {env_id} is one role")
+    if values["seats"] != "shared":
+        raise TrainerError(
+            "self_match_envs needs one policy for both seats (seats 'shared'), "
+            f"got seats {values['seats']!r}"
+        )
+    if values["vec_env"] == "subproc":
+        raise TrainerError(
+            "self_match_envs steps its games in the member's process: vec_env 'dummy' or "
+            "'thread', not 'subproc'"
+        )
 
 
 def _check_opponent_schedule(values: dict[str, Any]) -> None:
@@ -926,6 +971,16 @@ def prepare_run(
     return config
 
 
+def observation_kwargs(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The run's game kwargs that change the observation (:data:`OBSERVATION_KWARGS`), from its
+    ``run.json``; empty for a run directory without one."""
+    path = Path(run_dir) / RUN_FILE
+    if not path.is_file():
+        return {}
+    game_kwargs = json.loads(path.read_text())["hyperparams"].get("game_kwargs") or {}
+    return {key: game_kwargs[key] for key in OBSERVATION_KWARGS if key in game_kwargs}
+
+
 def evaluate_members(
     run_dir: str | os.PathLike[str],
     game: str,
@@ -952,7 +1007,9 @@ def evaluate_members(
     run_dir = Path(run_dir)
     roles = GAMES[game][0].roles
     store = SnapshotStore(run_dir / STORE)
-    game_kwargs = {} if max_steps is None else {"max_steps": max_steps}
+    game_kwargs = observation_kwargs(run_dir)
+    if max_steps is not None:
+        game_kwargs["max_steps"] = max_steps
     rows = []
     for name, path in players.items():
         state_file = run_dir / CHECKPOINTS / name / "state.json"
