@@ -16,6 +16,7 @@ import numpy as np
 
 from .envs import TwoPlayerGame, make_game
 from .opponents import make_opponent
+from .snapshot_format import SnapshotInfo
 
 __all__ = [
     "CrossPlayResult",
@@ -99,14 +100,12 @@ def _progress_bar(iterable: Iterable[Any], desc: str, total: int | None = None) 
 def _check_trained_for(player: Any, game: TwoPlayerGame) -> None:
     """Refuse a snapshot player whose header names another game (or another reading of it:
     :attr:`~sb3_selfplay.envs.game.TwoPlayerGame.observation_tag`)."""
-    snapshot = getattr(player, "snapshot", None)
-    info = getattr(snapshot, "info", None)
-    trained_for = getattr(info, "game", None)
-    if trained_for is not None and trained_for != game.observation_tag:
-        raise ValueError(
-            f"snapshot {info.path} was trained for {trained_for!r}; this game is "
-            f"{game.observation_tag!r} (build it with the run's game kwargs)"
-        )
+    info = getattr(getattr(player, "snapshot", None), "info", None)
+    if isinstance(info, SnapshotInfo):
+        try:
+            info.check_game(game.observation_tag, "this game is")
+        except ValueError as exc:
+            raise ValueError(f"{exc} (build it with the run's game kwargs)") from None
 
 
 def _for_seat(player: Any, seat: int, what: str) -> Any:

@@ -255,11 +255,7 @@ class SelfPlayEnv(gymnasium.Env):
     # ------------------------------------------------------------------------ helpers
     def _check_snapshot_fits(self, info: SnapshotInfo) -> None:
         """Refuse a fixed snapshot opponent trained for another game or another role."""
-        if info.game is not None and info.game != self.game.observation_tag:
-            raise ValueError(
-                f"snapshot {info.path} was trained for {info.game!r}; this env "
-                f"plays {self.game.observation_tag!r}"
-            )
+        info.check_game(self.game.observation_tag, "this env plays")
         seats = (0, 1) if self._seat_choice == "random" else (1 - self.seat,)
         for seat in seats:
             if info.role is not None and info.role != self.game.roles[seat]:
