@@ -369,6 +369,7 @@ _PRESET_FLAGS = {
     "snapshot_every": "snapshot_every",
     "seats": "seats",
     "self_match_envs": "self_match_envs",
+    "self_match_start_timesteps": "self_match_start_timesteps",
     "game_kwargs": "game_kwargs",
     "fixed_opponents": "fixed_opponents",
     "fixed_opponents_start": "fixed_opponents_start",
@@ -873,6 +874,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="of a member's --n-envs, this many (even) are seats of games it plays against "
         "itself, two samples a game step (needs --seats shared; not the paper's)",
+    )
+    preset_group.add_argument(
+        "--self-match-start-timesteps",
+        type=_int_at_least(0),
+        default=None,
+        metavar="T",
+        help="the self-matches' seats play drawn opponents for T timesteps first (default 0)",
     )
     preset_group.add_argument(
         "--game-kwargs",

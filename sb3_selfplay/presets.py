@@ -101,6 +101,9 @@ _COMMON: dict[str, Any] = {
     # policy for both seats ("seats": "shared") of a symmetric game and envs in the member's
     # process (vec_env "dummy" or "thread"). 0: every env is a view
     "self_match_envs": 0,
+    # timesteps the self-matches' seats play views (drawn opponents, the opponent curriculum)
+    # before they turn to their matches (self_match.SelfMatchStart). 0: from the start
+    "self_match_start_timesteps": 0,
 }
 _BY_ALGO: dict[str, dict[str, Any]] = {
     "ppo": {"n_steps": 1024, "batch_size": 512, "n_epochs": 6},

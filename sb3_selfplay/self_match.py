@@ -24,13 +24,22 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .registration import ENV_IDS, NAMESPACE
 from .vec import ThreadVecEnv
 
-__all__ = ["SELF", "SelfMatch", "SelfMatchSeat", "SelfMatchVecEnv", "self_match_vec_env"]
+__all__ = [
+    "SELF",
+    "SelfMatch",
+    "SelfMatchSeat",
+    "SelfMatchStart",
+    "SelfMatchVecEnv",
+    "self_match_vec_env",
+]
 
 #: ``info["opponent"]`` of a self-match's seats: the learner itself
 SELF = "self"
@@ -82,6 +91,10 @@ class SelfMatch:
                 f"a self-match needs a symmetric game (the learner plays both seats); {game} is not"
             )
         self.set_alpha(alpha)
+        #: whether the seats play this match; until then each plays its own view (a seat built
+        #: with one), and :meth:`start` asks them to end their episodes and come here
+        self.started = True
+        self.starting = False
         self._staged: list[np.ndarray] | None = None
         self._result: tuple[Any, bool, bool, Any] | None = None
         self._taken = [False, False]
@@ -91,8 +104,16 @@ class SelfMatch:
         """Set the exploration-reward weight (takes effect at the next step)."""
         self.alpha = unit_interval(alpha, "alpha")
 
+    def start(self) -> None:
+        """Have the seats play this match from their next episode: their views' episodes end at
+        the next step (truncated), then both seats reset into the match."""
+        if not self.started:
+            self.starting = True
+
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Start a new episode; return both seats' first observations."""
+        if self.starting:
+            self.started, self.starting = True, False
         observations, _ = self.game.reset(seed=seed)
         self._first_observations = observations
         self._staged, self._result, self._taken = None, None, [False, False]
@@ -140,20 +161,33 @@ class SelfMatchSeat(gymnasium.Env):
     Seat 0's ``reset`` starts the match's episode, seat 1's returns its side of it; ``step``
     returns this seat's part of the step the vec env staged. The callbacks' setters of a view
     work here too: ``set_alpha`` and ``set_randomization`` set the match's, the opponent's
-    setters (source, pool, built-in mix, mass handicap) change nothing, for the opponent is the
-    learner itself (a handicap would weaken the learner's own body).
+    setters (source, pool, built-in mix, mass handicap) change nothing in the match, for the
+    opponent is the learner itself (a handicap would weaken the learner's own body).
+
+    With a ``view``, the seat plays the view's games, a drawn opponent, until the match starts
+    (:meth:`SelfMatch.start`; the view gets every setter as well): a run can begin with an
+    opponent curriculum and turn to self-matches later.
 
     :param match: the shared match
     :param seat: 0 or 1
+    :param view: a :class:`~sb3_selfplay.view.SelfPlayEnv` this seat plays until the match
+        starts; ``None``: the match plays from the first episode
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, match: SelfMatch, seat: int) -> None:
+    def __init__(self, match: SelfMatch, seat: int, view: gymnasium.Env | None = None) -> None:
         if seat not in (0, 1) or isinstance(seat, bool):
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         self.match = match
         self.seat = int(seat)
+        self.view = view
+        if view is not None:
+            if view.observation_space != match.game.observation_spaces[seat]:
+                raise ValueError("the view's observation space is not the match seat's")
+            match.started = False
+        #: whether this seat's current episode is the match's (else its view's)
+        self.in_match = False
         self.observation_space = match.game.observation_spaces[seat]
         self.action_space = match.game.action_spaces[seat]
         self.render_mode = match.game.render_mode
@@ -171,6 +205,11 @@ class SelfMatchSeat(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        starts = self.match.starting if self.seat == 0 else self.match.started
+        self.in_match = self.view is None or self.match.started or starts
+        if not self.in_match:
+            assert self.view is not None
+            return self.view.reset(seed=seed, options=options)
         if self.seat == 0:
             game_seed = None if seed is None else int(self.np_random.integers(2**31))
             observation = self.match.reset(seed=game_seed)[0].copy()
@@ -179,7 +218,12 @@ class SelfMatchSeat(gymnasium.Env):
         return observation, {"opponent": SELF, "seat": self.seat}
 
     def step(self, action: np.ndarray):
-        return self.match.step_seat(self.seat)
+        if self.in_match:
+            return self.match.step_seat(self.seat)
+        assert self.view is not None
+        obs, reward, terminated, truncated, info = self.view.step(action)
+        # the match starts: this episode is cut here (truncated: PPO bootstraps its value)
+        return obs, reward, terminated, truncated or self.match.starting, info
 
     def render(self):
         return self.match.game.render()
@@ -187,24 +231,35 @@ class SelfMatchSeat(gymnasium.Env):
     def close(self) -> None:
         if self.seat == 0:
             self.match.game.close()
+        if self.view is not None:
+            self.view.close()
+
+    def _view_call(self, method: str, *args: Any) -> None:
+        if self.view is not None:
+            getattr(self.view.unwrapped, method)(*args)
 
     # ------------------------------------------------------- the setters callbacks call
     def set_alpha(self, alpha: float) -> None:
-        """Set the match's exploration-reward weight."""
+        """Set the match's (and the view's) exploration-reward weight."""
         self.match.set_alpha(alpha)
+        self._view_call("set_alpha", alpha)
 
     def set_randomization(self, level: float) -> None:
-        """Set the match's world randomization level (takes effect at the next reset)."""
+        """Set the match's (and the view's) world randomization level (at the next reset)."""
         self.match.game.set_randomization(level)
+        self._view_call("set_randomization", level)
 
     def set_opponent_source(self, source: Any, delta: Any = None, pool: Any = None) -> None:
-        """Nothing: the opponent of a self-match is the learner."""
+        """The view's; nothing in the match, whose opponent is the learner."""
+        self._view_call("set_opponent_source", source, delta, pool)
 
     def set_fixed_opponents(self, shares: Any) -> None:
-        """Nothing: a self-match draws no opponent."""
+        """The view's; nothing in the match, which draws no opponent."""
+        self._view_call("set_fixed_opponents", shares)
 
     def set_opponent_mass_scale(self, scale: float) -> None:
-        """Nothing: both bodies are the learner's own."""
+        """The view's; nothing in the match, where both bodies are the learner's own."""
+        self._view_call("set_opponent_mass_scale", scale)
 
     def snapshot_tags(self) -> dict[str, str | None]:
         """What a snapshot of the learner records: the game, and no role (it plays either seat)."""
@@ -253,12 +308,44 @@ class SelfMatchVecEnv(ThreadVecEnv):
         """How many of the envs are seats of self-matches."""
         return 2 * len(self._matches)
 
+    def start_self_matches(self) -> None:
+        """Turn seats that play views (built with ``view``) to their matches: their episodes
+        end at the next step, truncated (:meth:`SelfMatch.start`)."""
+        for match in self._matches.values():
+            match.start()
+
+    @property
+    def self_matches_started(self) -> bool:
+        """Whether every match has started (its seats play it from their next episode on)."""
+        return all(m.started or m.starting for m in self._matches.values())
+
     def _step_share(self, units: Sequence[tuple[int, ...]]) -> None:  # type: ignore[override]
         views = [unit[0] for unit in units if len(unit) == 1]
         super()._step_share(views)
         for unit in units:
-            if len(unit) == 2:
+            if len(unit) != 2:
+                continue
+            if self.envs[unit[0]].unwrapped.in_match:  # type: ignore[attr-defined]
                 self._step_match(*unit)
+            else:
+                self._step_seats_apart(*unit)
+
+    def _step_seats_apart(self, first: int, second: int) -> None:
+        """Step two seats that play their own views; reset seat 0 before seat 1 (a match that
+        starts now is reset by its seat 0)."""
+        results = [self.envs[i].step(self.actions[i]) for i in (first, second)]
+        for env_idx, (obs, reward, terminated, truncated, info) in zip(
+            (first, second), results, strict=True
+        ):
+            self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
+            self.buf_dones[env_idx] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            self._save_obs(env_idx, obs)
+        for env_idx in (first, second):
+            if self.buf_dones[env_idx]:
+                self.buf_infos[env_idx]["terminal_observation"] = results[env_idx - first][0]
+                obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
+                self._save_obs(env_idx, obs)
 
     def _step_match(self, first: int, second: int) -> None:
         self._matches[first].stage(self.actions[first], self.actions[second])
@@ -287,6 +374,7 @@ def self_match_vec_env(
     wrapper_class: Callable[..., gymnasium.Env] | None = None,
     wrapper_kwargs: dict[str, Any] | None = None,
     threads: int | None = None,
+    started: bool = True,
 ) -> SelfMatchVecEnv:
     """``make_vec_env`` for a run with self-matches: ``n_envs - self_match_envs`` views of
     ``env_id`` and ``self_match_envs // 2`` self-matches of its game, every env wrapped in
@@ -303,6 +391,9 @@ def self_match_vec_env(
         FailureRecorder`)
     :param wrapper_kwargs: its keyword arguments
     :param threads: threads that step the envs; default: the process's usable cores
+    :param started: whether the matches play from the first episode; ``False``: each seat plays
+        a view of ``env_kwargs`` until :meth:`SelfMatchVecEnv.start_self_matches`
+        (:class:`SelfMatchStart` calls it after a number of timesteps)
     """
     short = env_id.split(":")[-1].removeprefix(NAMESPACE + "/")
     if short not in ENV_IDS:
@@ -327,12 +418,16 @@ def self_match_vec_env(
             env = wrapper_class(env, **(wrapper_kwargs or {}))
         return Monitor(env)
 
+    def view_env() -> gymnasium.Env:
+        return gymnasium.make(f"{NAMESPACE}/{short}", **env_kwargs)
+
     def make_view() -> gymnasium.Env:
-        return wrap(gymnasium.make(f"{NAMESPACE}/{short}", **env_kwargs))
+        return wrap(view_env())
 
     def make_match() -> tuple[gymnasium.Env, gymnasium.Env]:
         match = SelfMatch(**match_kwargs)
-        return wrap(SelfMatchSeat(match, 0)), wrap(SelfMatchSeat(match, 1))
+        seats = [SelfMatchSeat(match, seat, None if started else view_env()) for seat in (0, 1)]
+        return wrap(seats[0]), wrap(seats[1])
 
     venv = SelfMatchVecEnv(
         [make_view] * (n_envs - self_match_envs),
@@ -341,3 +436,49 @@ def self_match_vec_env(
     )
     venv.seed(seed)
     return venv
+
+
+class SelfMatchStart(BaseCallback):
+    """Start the self-matches of the model's :class:`SelfMatchVecEnv` (built with
+    ``started=False``) once the model has trained ``timesteps``: until then their seats play
+    views, e.g. through an opponent curriculum of the run's early timesteps.
+
+    :param timesteps: the model's timesteps at which the matches start (0: at once)
+    :param verbose: 1 prints when they start
+    """
+
+    def __init__(self, timesteps: int, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if isinstance(timesteps, bool) or not isinstance(timesteps, (int, np.integer)):
+            raise ValueError(f"timesteps must be an integer >= 0, got {timesteps!r}")
+        if timesteps < 0:
+            raise ValueError(f"timesteps must be an integer >= 0, got {timesteps!r}")
+        self.timesteps = int(timesteps)
+        self.started = False
+
+    def _vec_env(self) -> SelfMatchVecEnv:
+        venv: VecEnv = self.training_env
+        while isinstance(venv, VecEnvWrapper):
+            venv = venv.venv
+        if not isinstance(venv, SelfMatchVecEnv):
+            raise TypeError(
+                f"SelfMatchStart needs a SelfMatchVecEnv under the model's env, got "
+                f"{type(venv).__name__}"
+            )
+        return venv
+
+    def _start_when_due(self) -> None:
+        if not self.started and self.num_timesteps >= self.timesteps:
+            self._vec_env().start_self_matches()
+            self.started = True
+            self.logger.record("selfplay/self_matches_started_at", self.num_timesteps)
+            if self.verbose:
+                print(f"SelfMatchStart: self-matches from {self.num_timesteps} timesteps")
+
+    def _on_training_start(self) -> None:
+        self._vec_env()  # the wrong env is named before the first rollout
+        self._start_when_due()
+
+    def _on_step(self) -> bool:
+        self._start_when_due()
+        return True

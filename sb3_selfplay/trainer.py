@@ -58,7 +58,7 @@ from .envs import GAMES, SYMMETRIC_ROLES, make_game
 from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .sampling import validate_fixed_opponents
-from .self_match import self_match_vec_env
+from .self_match import SelfMatchStart, self_match_vec_env
 from .store import SnapshotStore
 from .vec import (
     WORKER_ERRORS,
@@ -251,6 +251,7 @@ class Member:
         self.failure_dir = tempfile.mkdtemp(prefix=f"sb3-selfplay-{spec.name}-")
         # .get: runs made before the key existed have no self-matches
         self_match_envs = int(hyperparams.get("self_match_envs", 0))
+        self_match_start = int(hyperparams.get("self_match_start_timesteps", 0))
         venv: VecEnv
         if self_match_envs:
             venv = self_match_vec_env(
@@ -262,6 +263,7 @@ class Member:
                 wrapper_class=FailureRecorder,
                 wrapper_kwargs={"directory": self.failure_dir},
                 threads=None if hyperparams["vec_env"] == "thread" else 1,
+                started=not self_match_start,
             )
         else:
             venv = make_vec_env(
@@ -317,6 +319,8 @@ class Member:
             learning_rate_timesteps=hyperparams.get("learning_rate_timesteps"),
             verbose=verbose,
         )
+        if self_match_start:  # the matches' seats play views until then
+            self.callback.callbacks.append(SelfMatchStart(self_match_start, verbose=verbose))
         self.store = SnapshotStore(run_dir / STORE)
         self.rollouts_since_checkpoint = 0
         self._primed = False
@@ -566,8 +570,11 @@ def _check_self_matches(env_id: str, values: dict[str, Any]) -> None:
     """Check ``self_match_envs``: even, at most ``n_envs``, and only where one policy plays both
     seats of a symmetric game with its envs in its own process."""
     _check_integer(values, "self_match_envs", 0)
+    _check_integer(values, "self_match_start_timesteps", 0)
     count = int(values["self_match_envs"])
     if not count:
+        if values["self_match_start_timesteps"]:
+            raise TrainerError("self_match_start_timesteps delays self_match_envs, which is 0")
         return
     if count % 2 or count > int(values["n_envs"]):
         raise TrainerError(

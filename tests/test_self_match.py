@@ -215,3 +215,71 @@ def test_train_with_self_matches_and_the_half_turn_evaluates_its_own_snapshots(t
     assert "vs zero W/D/L" in out and "m0" in out
     assert observation_kwargs(run) == HALF_TURN
     assert json.loads((run / "run.json").read_text())["hyperparams"]["self_match_envs"] == 2
+
+
+def test_seats_play_their_views_until_the_matches_start():
+    venv = self_match_vec_env(
+        "SumoAnts-v0", 2, 2, seed=0, env_kwargs={"opponent": "zero", **GAME}, started=False
+    )
+    venv.reset()
+    moves = _actions(60, (2, *venv.action_space.shape))
+    for t in range(30):  # views: the seats' episodes are apart, each against zero
+        _, _, dones, infos = venv.step(moves[t])
+        assert [info["opponent"] for info in infos] == ["zero", "zero"]
+    assert not venv.self_matches_started
+    venv.env_method("set_alpha", 0.25)
+    assert venv.get_attr("alpha") == [0.25] * 2
+    assert [seat.unwrapped.view.unwrapped.alpha for seat in venv.envs] == [0.25] * 2
+    venv.start_self_matches()
+    assert venv.self_matches_started
+    _, _, dones, infos = venv.step(moves[30])  # the views' episodes are cut here
+    assert dones.tolist() == [True, True]
+    assert [info["TimeLimit.truncated"] for info in infos] == [True, True]
+    assert [info["opponent"] for info in infos] == ["zero", "zero"]
+    for t in range(31, 56):
+        _, _, dones, infos = venv.step(moves[t])
+        assert [info["opponent"] for info in infos] == [SELF, SELF]
+        assert dones[0] == dones[1] == (t == 55)  # the match's first episode: 25 steps
+    assert infos[0]["alpha"] == 0.25
+    venv.close()
+
+
+def test_self_match_start_starts_them_after_its_timesteps_and_names_a_wrong_env():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_selfplay.self_match import SelfMatchStart
+
+    venv = self_match_vec_env(
+        "SumoAnts-v0", 2, 2, seed=0, env_kwargs={"opponent": "zero", **GAME}, started=False
+    )
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0)
+    start = SelfMatchStart(100)
+    model.learn(64, callback=start)
+    assert not venv.self_matches_started and not start.started
+    model.learn(64, callback=start, reset_num_timesteps=False)
+    assert venv.self_matches_started and start.started
+    venv.close()
+    plain = make_vec_env("sb3_selfplay/SumoAnts-v0", n_envs=1, env_kwargs={"opponent": "zero"})
+    with pytest.raises(TypeError, match="SelfMatchStart needs a SelfMatchVecEnv"):
+        PPO("MlpPolicy", plain, n_steps=32, batch_size=32).learn(32, callback=SelfMatchStart(0))
+    with pytest.raises(ValueError, match="timesteps must be an integer >= 0"):
+        SelfMatchStart(-1)
+
+
+def test_the_trainer_starts_self_matches_after_self_match_start_timesteps(tmp_path):
+    hyperparams = {**TINY, "n_envs": 4, "n_steps": 16, "self_match_envs": 2}
+    hyperparams["self_match_start_timesteps"] = 2 * ROLLOUT
+    run = tmp_path / "run"
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=hyperparams, max_steps=20) as trainer:
+        member = trainer.members[0]
+        trainer.learn(2 * ROLLOUT)
+        assert member.callback.outcomes.opponents[SELF] == 0
+        trainer.learn(5 * ROLLOUT)
+        assert member.callback.outcomes.opponents[SELF] > 0
+    with pytest.raises(TrainerError, match="delays self_match_envs, which is 0"):
+        SelfPlayTrainer(
+            "SumoHumans-v0",
+            tmp_path / "bad",
+            hyperparams={**TINY, "self_match_start_timesteps": 10},
+        )
