@@ -283,3 +283,18 @@ def test_the_trainer_starts_self_matches_after_self_match_start_timesteps(tmp_pa
             tmp_path / "bad",
             hyperparams={**TINY, "self_match_start_timesteps": 10},
         )
+
+
+def test_a_resumed_run_past_the_start_plays_its_self_matches_again(tmp_path):
+    hyperparams = {**TINY, "n_envs": 4, "n_steps": 16, "self_match_envs": 2}
+    hyperparams["self_match_start_timesteps"] = ROLLOUT
+    run = tmp_path / "run"
+    with SelfPlayTrainer("SumoHumans-v0", run, hyperparams=hyperparams, max_steps=20) as trainer:
+        trainer.learn(2 * ROLLOUT)
+        assert trainer.members[0].venv.venv.self_matches_started
+    with SelfPlayTrainer("SumoHumans-v0", run, resume=True) as trainer:
+        member = trainer.members[0]
+        assert not member.venv.venv.self_matches_started  # built with the seats on views
+        trainer.learn(5 * ROLLOUT)
+        assert member.venv.venv.self_matches_started
+        assert member.callback.outcomes.opponents[SELF] > 0
