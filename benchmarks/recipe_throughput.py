@@ -7,10 +7,9 @@ a ``SubprocVecEnv``, ``S`` of them seats of self-matches where a setup says ``N:
 step; one policy for both seats, ``seats`` ``shared``). Every setup keeps the rollout at
 ``--rollout`` timesteps (``n_steps`` is ``rollout / n_envs``), so each update sees as many
 samples and only the cost of collecting them changes. The setups are timed interleaved (the
-order rotates every round) so that drift
-and the load of the machine hit all alike; per setup the median over ``--repeats`` timed
-rounds of ``--rollouts`` rollouts (collection and update) is reported, after one untimed
-rollout, and its ratio to the first setup.
+order rotates every round) so that drift and the load of the machine hit all alike; per setup
+the median over ``--repeats`` timed rounds of ``--rollouts`` rollouts (collection and update)
+is reported, after one untimed rollout, and its ratio to the first setup.
 
 A ``DummyVecEnv`` member uses one core, as each of ``learning.py --workers 2``'s processes
 does; a ``SubprocVecEnv`` member takes every core it finds.

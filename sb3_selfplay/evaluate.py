@@ -102,10 +102,9 @@ def _check_trained_for(player: Any, game: TwoPlayerGame) -> None:
     :attr:`~sb3_selfplay.envs.game.TwoPlayerGame.observation_tag`)."""
     info = getattr(getattr(player, "snapshot", None), "info", None)
     if isinstance(info, SnapshotInfo):
-        try:
-            info.check_game(game.observation_tag, "this game is")
-        except ValueError as exc:
-            raise ValueError(f"{exc} (build it with the run's game kwargs)") from None
+        info.check_game(
+            game.observation_tag, "this game is", hint=" (build it with the run's game kwargs)"
+        )
 
 
 def _for_seat(player: Any, seat: int, what: str) -> Any:

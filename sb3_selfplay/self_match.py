@@ -26,11 +26,10 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from .envs import TwoPlayerGame, make_game, mix_rewards, unit_interval
 from .registration import ENV_IDS, NAMESPACE
-from .vec import ThreadVecEnv
+from .vec import ThreadVecEnv, _innermost
 
 __all__ = [
     "SELF",
@@ -320,49 +319,21 @@ class SelfMatchVecEnv(ThreadVecEnv):
         return all(m.started or m.starting for m in self._matches.values())
 
     def _step_share(self, units: Sequence[tuple[int, ...]]) -> None:  # type: ignore[override]
-        views = [unit[0] for unit in units if len(unit) == 1]
-        super()._step_share(views)
+        super()._step_share([unit[0] for unit in units if len(unit) == 1])
         for unit in units:
-            if len(unit) != 2:
-                continue
-            if self.envs[unit[0]].unwrapped.in_match:  # type: ignore[attr-defined]
-                self._step_match(*unit)
-            else:
-                self._step_seats_apart(*unit)
+            if len(unit) == 2:
+                self._step_pair(*unit)
 
-    def _step_seats_apart(self, first: int, second: int) -> None:
-        """Step two seats that play their own views; reset seat 0 before seat 1 (a match that
-        starts now is reset by its seat 0)."""
-        results = [self.envs[i].step(self.actions[i]) for i in (first, second)]
-        for env_idx, (obs, reward, terminated, truncated, info) in zip(
-            (first, second), results, strict=True
-        ):
-            self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
-            self.buf_dones[env_idx] = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            self._save_obs(env_idx, obs)
-        for env_idx in (first, second):
-            if self.buf_dones[env_idx]:
-                self.buf_infos[env_idx]["terminal_observation"] = results[env_idx - first][0]
-                obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
-                self._save_obs(env_idx, obs)
-
-    def _step_match(self, first: int, second: int) -> None:
-        self._matches[first].stage(self.actions[first], self.actions[second])
-        results = [self.envs[i].step(self.actions[i]) for i in (first, second)]
-        done = False
-        for env_idx, (obs, reward, terminated, truncated, info) in zip(
-            (first, second), results, strict=True
-        ):
-            self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
-            self.buf_dones[env_idx] = done = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            self._save_obs(env_idx, obs)
-        if done:  # both seats end together: reset seat 0 (the game) before seat 1
-            for env_idx in (first, second):
-                self.buf_infos[env_idx]["terminal_observation"] = results[env_idx - first][0]
-                obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
-                self._save_obs(env_idx, obs)
+    def _step_pair(self, first: int, second: int) -> None:
+        """Step a match's two seats: together in their match (both end at once), or apart in
+        their own views; then reset the ended ones, seat 0 first (a match, also one that starts
+        now, is reset by its seat 0)."""
+        if self.envs[first].unwrapped.in_match:  # type: ignore[attr-defined]
+            self._matches[first].stage(self.actions[first], self.actions[second])
+        steps = {i: self.envs[i].step(self.actions[i]) for i in (first, second)}
+        ended = [i for i, step in steps.items() if self._record(i, step)]
+        for env_idx in ended:
+            self._restart(env_idx, steps[env_idx][0])
 
 
 def self_match_vec_env(
@@ -457,9 +428,7 @@ class SelfMatchStart(BaseCallback):
         self.started = False
 
     def _vec_env(self) -> SelfMatchVecEnv:
-        venv: VecEnv = self.training_env
-        while isinstance(venv, VecEnvWrapper):
-            venv = venv.venv
+        venv = _innermost(self.training_env)
         if not isinstance(venv, SelfMatchVecEnv):
             raise TypeError(
                 f"SelfMatchStart needs a SelfMatchVecEnv under the model's env, got "

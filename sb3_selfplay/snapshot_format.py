@@ -188,16 +188,19 @@ class SnapshotInfo:
     game: str | None = None
     role: str | None = None
 
-    def check_game(self, game: str, here: str) -> None:
+    def check_game(self, game: str, here: str, hint: str = "") -> None:
         """Refuse this snapshot where it would play another game, or another reading of it.
 
         :param game: the observation tag of the game it would play
             (:attr:`~sb3_selfplay.envs.game.TwoPlayerGame.observation_tag`)
         :param here: how the message names that place, e.g. ``"this env plays"``
+        :param hint: appended to the message, e.g. what to do instead
         :raises ValueError: the header records a game other than ``game``
         """
         if self.game is not None and self.game != game:
-            raise ValueError(f"snapshot {self.path} was trained for {self.game!r}; {here} {game!r}")
+            raise ValueError(
+                f"snapshot {self.path} was trained for {self.game!r}; {here} {game!r}{hint}"
+            )
 
     @property
     def id(self) -> str:

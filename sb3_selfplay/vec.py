@@ -93,15 +93,24 @@ class ThreadVecEnv(DummyVecEnv):
 
     def _step_share(self, indices: Sequence[int]) -> None:
         for env_idx in indices:  # DummyVecEnv.step_wait's body, for these envs only
-            env = self.envs[env_idx]
-            obs, reward, terminated, truncated, info = env.step(self.actions[env_idx])
-            self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
-            self.buf_dones[env_idx] = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            if self.buf_dones[env_idx]:
-                info["terminal_observation"] = obs
-                obs, self.reset_infos[env_idx] = env.reset()
-            self._save_obs(env_idx, obs)
+            step = self.envs[env_idx].step(self.actions[env_idx])
+            if self._record(env_idx, step):
+                self._restart(env_idx, step[0])
+
+    def _record(self, env_idx: int, step: tuple) -> bool:
+        """Write env ``env_idx``'s ``step`` result into the buffers; return whether it ended."""
+        obs, reward, terminated, truncated, info = step
+        self.buf_rews[env_idx], self.buf_infos[env_idx] = reward, info
+        self.buf_dones[env_idx] = terminated or truncated
+        info["TimeLimit.truncated"] = truncated and not terminated
+        self._save_obs(env_idx, obs)
+        return bool(self.buf_dones[env_idx])
+
+    def _restart(self, env_idx: int, terminal_observation: Any) -> None:
+        """Reset env ``env_idx`` after its episode ended in ``terminal_observation``."""
+        self.buf_infos[env_idx]["terminal_observation"] = terminal_observation
+        obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
+        self._save_obs(env_idx, obs)
 
     def step_wait(self) -> VecEnvStepReturn:
         for future in [self._pool.submit(self._step_share, share) for share in self._shares]:
