@@ -336,6 +336,26 @@ class SelfMatchVecEnv(ThreadVecEnv):
             self._restart(env_idx, steps[env_idx][0])
 
 
+def self_match_problem(env_id: str, n_envs: int, self_match_envs: int) -> str | None:
+    """Why ``self_match_envs`` of a member's ``n_envs`` envs cannot be self-match seats in
+    ``env_id``, or ``None`` when they can. One check for :func:`self_match_vec_env` (which
+    raises ``ValueError`` with it) and the trainer's preset check (``TrainerError``, before the
+    run folder is written).
+
+    :param env_id: a registered id without the namespace (``SumoAnts-v0``)
+    :param n_envs: the member's envs in all
+    :param self_match_envs: how many of them would be self-match seats
+    """
+    if ENV_IDS[env_id].role is not None:
+        return f"self_match_envs needs a symmetric game; {env_id} is one role of an asymmetric game"
+    if self_match_envs < 2 or self_match_envs % 2 or self_match_envs > n_envs:
+        return (
+            f"self_match_envs must be even, at least 2 and at most n_envs ({n_envs}), "
+            f"got {self_match_envs}"
+        )
+    return None
+
+
 def self_match_vec_env(
     env_id: str,
     n_envs: int,
@@ -370,16 +390,12 @@ def self_match_vec_env(
     if short not in ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ENV_IDS)}")
     spec = ENV_IDS[short]
-    if spec.role is not None:
-        raise ValueError(f"{short} is one role of an asymmetric game: it has no self-matches")
     for name, value in (("n_envs", n_envs), ("self_match_envs", self_match_envs)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise ValueError(f"{name} must be an integer, got {value!r}")
-    if self_match_envs < 2 or self_match_envs % 2 or self_match_envs > n_envs:
-        raise ValueError(
-            f"self_match_envs must be even, at least 2 and at most n_envs ({n_envs}), "
-            f"got {self_match_envs}"
-        )
+    problem = self_match_problem(short, n_envs, self_match_envs)
+    if problem is not None:
+        raise ValueError(problem)
     env_kwargs = dict(env_kwargs or {})
     match_kwargs = {k: v for k, v in env_kwargs.items() if k not in _OPPONENT_KWARGS}
     match_kwargs.setdefault("game", spec.game)

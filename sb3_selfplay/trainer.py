@@ -58,7 +58,7 @@ from .envs import GAMES, SYMMETRIC_ROLES, make_game
 from .presets import ALGOS, PRESET_KEYS, SEATS, algo_kwargs, preset
 from .registration import ENV_IDS
 from .sampling import validate_fixed_opponents
-from .self_match import SelfMatchStart, self_match_vec_env
+from .self_match import SelfMatchStart, self_match_problem, self_match_vec_env
 from .store import SnapshotStore
 from .vec import (
     WORKER_ERRORS,
@@ -576,12 +576,9 @@ def _check_self_matches(env_id: str, values: dict[str, Any]) -> None:
         if values["self_match_start_timesteps"]:
             raise TrainerError("self_match_start_timesteps delays self_match_envs, which is 0")
         return
-    if count % 2 or count > int(values["n_envs"]):
-        raise TrainerError(
-            f"self_match_envs must be even and at most n_envs ({values['n_envs']}), got {count}"
-        )
-    if ENV_IDS[_short_id(env_id)].role is not None:
-        raise TrainerError(f"self_match_envs needs a symmetric game; {env_id} is one role")
+    problem = self_match_problem(_short_id(env_id), int(values["n_envs"]), count)
+    if problem is not None:
+        raise TrainerError(problem)
     if values["seats"] != "shared":
         raise TrainerError(
             "self_match_envs needs one policy for both seats (seats 'shared'), "
