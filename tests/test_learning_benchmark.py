@@ -1,0 +1,85 @@
+"""``benchmarks/learning.py`` in a game with observation kwargs (a half-turn or egocentric run):
+the released agent it is measured against still reads the paper's observation of the state."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import mujoco
+import numpy as np
+import pytest
+from sb3_selfplay.envs import make_game
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def learning() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("learning_benchmark", BENCHMARKS / "learning.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class _Recorder:
+    """Stands in for a released agent: keeps what it is shown."""
+
+    name = "recorder"
+
+    def __init__(self, observation_dim: int, action_dim: int) -> None:
+        self.observation_dim, self.action_dim = observation_dim, action_dim
+        self.seen: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        self.seen.clear()
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        self.seen.append(np.array(observation))
+        return np.zeros(self.action_dim)
+
+
+def _paper_copy(game):
+    """The paper's game (no observation kwargs) in ``game``'s state, both forwarded."""
+    paper = make_game("sumo-ants", parallel=False)
+    paper.reset(seed=0)
+    paper.data.qpos[:], paper.data.qvel[:] = game.data.qpos, game.data.qvel
+    paper.data.ctrl[:] = game.data.ctrl
+    paper.radius, paper.steps = game.radius, game.steps
+    for built in (game, paper):  # both from the same qpos (a step leaves xmat one step behind)
+        mujoco.mj_forward(built.model, built.data)
+        mujoco.mj_rnePostConstraint(built.model, built.data)  # cfrc_ext, as after a step
+    return paper
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"seat_symmetric_observation": True},
+        {"seat_symmetric_observation": True, "egocentric_observation": True},
+        {"egocentric_observation": True},
+    ],
+    ids=["half-turn", "half-turn+egocentric", "egocentric"],
+)
+@pytest.mark.parametrize("seat", [0, 1])
+def test_the_released_agent_reads_the_papers_observation(learning, kwargs, seat):
+    game = make_game("sumo-ants", parallel=False, **kwargs)
+    game.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # moving bodies and contacts: every block nonzero
+        game.step(tuple(rng.uniform(-0.4, 0.4, size=space.shape) for space in game.action_spaces))
+    paper = _paper_copy(game)
+    expected = paper._observe(seat)
+    recorder = _Recorder(expected.size, game.action_spaces[seat].shape[0])
+    half_turn = learning._half_turn("sumo-ants", seat, kwargs)
+    assert (half_turn is not None) == (seat == 1 and "seat_symmetric_observation" in kwargs)
+    player = learning._PaperObservation(recorder, half_turn)
+    observation = game._observe(seat)
+    player.act(observation)
+    np.testing.assert_allclose(recorder.seen[-1], expected, atol=1e-9)
+    if half_turn is not None:  # what seat 1 reads in the game is not what the agent needs
+        assert np.abs(observation[: expected.size] - expected).max() > 0.1
+    if "egocentric_observation" in kwargs:
+        assert observation.size > expected.size
