@@ -10,6 +10,10 @@ seats alternating (``--by-seat``: half the games from each seat, on seeds apart 
 again, 40,000 and 45,000 on against ``zero``, and each seat's result printed as well). Prints
 W/D/L with the 95% Wilson interval per run and over the runs together (what the recipe's hour
 gives, not one hour's draw).
+
+learning.py keeps checkpoints of the first member of each seat only; ``--member m1`` plays
+another member of a pool (``--pool 2``, ``seats`` ``shared``) instead: its latest snapshot in
+the run's store, the hour's last rollout.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from learning import _observation_kwargs, _player  # noqa: E402
 
 from sb3_selfplay.evaluate import MatchResult, play_match  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
+from sb3_selfplay.store import SnapshotStore  # noqa: E402
+from sb3_selfplay.trainer import STORE  # noqa: E402
 
 #: first game seed per fixed player (learning.py's are 1,000 and 2,000)
 SEEDS = {"zero": 10_000, "random": 20_000}
@@ -32,6 +38,19 @@ SEEDS = {"zero": 10_000, "random": 20_000}
 def _cell(match: MatchResult) -> str:
     low, high = match.win_interval
     return f"{match.wins}/{match.draws}/{match.losses} ({match.win_rate:.0%}, {low:.0%}-{high:.0%})"
+
+
+def _latest_snapshot(out: Path, config: dict, member: str) -> tuple[str, str]:
+    """``member``'s latest snapshot in the run's store, and what it is."""
+    seats = config.get("hyperparams", {}).get("seats", "shared")
+    if seats != "shared":
+        sys.exit(f"{out}: --member needs a run with seats 'shared' (its members play either seat)")
+    store = SnapshotStore(out / "run" / STORE)
+    version = store.latest_version(member)
+    if version is None:
+        sys.exit(f"{out}: no member {member!r} in its store (members: {store.names()})")
+    timestep = store.info((member, version)).timestep
+    return str(store.path(member, version)), f"{member} v{version}, {timestep} timesteps"
 
 
 def main() -> None:
@@ -43,6 +62,11 @@ def main() -> None:
         "--by-seat",
         action="store_true",
         help="play half the games from each seat and print each seat's result as well",
+    )
+    parser.add_argument(
+        "--member",
+        help="play this member's latest snapshot in each run's store (a pool with seats "
+        "'shared') instead of the last checkpoint",
     )
     args = parser.parse_args()
     pooled = {name: MatchResult() for name in args.opponents}
@@ -56,6 +80,9 @@ def main() -> None:
             sys.exit(f"{out}: a run of {game}, the others are of {sorted(games - {game})}")
         last = rows[-1]
         player, game_kwargs = _player(last), _observation_kwargs(out)
+        what = f"checkpoint {last['checkpoint']}, {last['timesteps']} timesteps"
+        if args.member:
+            player, what = _latest_snapshot(out, config, args.member)
         seats = (0, 1) if args.by_seat else ("alternate",)
         cells = []
         for name in args.opponents:
@@ -79,8 +106,7 @@ def main() -> None:
                 cell += " [" + ", ".join(f"seat {k}: {_cell(v)}" for k, v in parts.items()) + "]"
             cells.append(cell)
         print(
-            f"{out} (checkpoint {last['checkpoint']}, {last['timesteps']} timesteps): "
-            + ", ".join(cells),
+            f"{out} ({what}): " + ", ".join(cells),
             flush=True,
         )
     if len(args.runs) > 1:
