@@ -158,6 +158,10 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: the normalization, and shaping terms that pay for closing in, pushing, standing and the
 #: reset noise in the fixed world) ended its hour at 8-25% against ``zero`` (mean 17%) and
 #: 28-38% against ``random`` (mean 32%) over three seeds; both targets (60%, 70%) are missed.
+#: An entropy bonus of 0.005 (thirty-sixth round, seed 0, two hours side by side on one core
+#: each, 2.54M timesteps a policy) ended at 20% against ``zero`` and 44% against ``random`` over
+#: 200 games where the same hour without it ended at 10% and 28%, its std held at 0.37-0.38
+#: (without: 0.37 -> 0.21); 0.01 (twenty-first round) had raised the std to 0.85.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
@@ -178,6 +182,7 @@ _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "run-to-goal-humans": {"seats": "separate"},
     "sumo-ants": {
         "seats": "separate",
+        "ent_coef": 0.005,
         "alpha_start": 0.5,
         "alpha_end": 0.5,
         "opponent_mass_start": 0.25,

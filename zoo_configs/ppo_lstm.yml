@@ -33,7 +33,7 @@ sb3_selfplay/SumoAnts-v0:
   gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.0
+  ent_coef: 0.005
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(__import__('sb3_selfplay.policies', fromlist=['lstm_policy_kwargs']).lstm_policy_kwargs(128), log_std_init=-1.0)"
