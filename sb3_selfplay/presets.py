@@ -161,7 +161,10 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: An entropy bonus of 0.005 (thirty-sixth round, seed 0, two hours side by side on one core
 #: each, 2.54M timesteps a policy) ended at 20% against ``zero`` and 44% against ``random`` over
 #: 200 games where the same hour without it ended at 10% and 28%, its std held at 0.37-0.38
-#: (without: 0.37 -> 0.21); 0.01 (twenty-first round) had raised the std to 0.85.
+#: (without: 0.37 -> 0.21); a second seed (thirty-seventh round) ended level, so over both
+#: seeds, 400 games each, 21% and 39% with it against 15% and 34% without. Its two-core hour
+#: (thirty-eighth round, seed 0, 11.71M timesteps): 28% and 50%. 0.01 (twenty-first round)
+#: had raised the std to 0.85.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
