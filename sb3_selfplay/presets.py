@@ -164,7 +164,9 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: (without: 0.37 -> 0.21); a second seed (thirty-seventh round) ended level, so over both
 #: seeds, 400 games each, 21% and 39% with it against 15% and 34% without. Its two-core hour
 #: (thirty-eighth round, seed 0, 11.71M timesteps): 28% and 50%. 0.01 (twenty-first round)
-#: had raised the std to 0.85.
+#: had raised the std to 0.85. α is held at 0.5: falling to 0.2 over 4M timesteps a policy
+#: (thirty-ninth round, seed 2, 95 minutes on one core beside the preset) ended at 30% and 50%
+#: where the preset ended at 36% and 54% (a second 200 games against ``zero``: 34% and 31%).
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
