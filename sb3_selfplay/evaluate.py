@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -49,6 +50,8 @@ class MatchResult:
     draws: int = 0
     losses: int = 0
     episode_lengths: list[int] = field(default_factory=list)
+    #: how the games ended, the game's ``info["end_reason"]`` -> games (e.g. ``"time limit"``)
+    end_reasons: Counter[str] = field(default_factory=Counter)
 
     @property
     def n(self) -> int:
@@ -70,6 +73,7 @@ class MatchResult:
             self.draws + other.draws,
             self.losses + other.losses,
             [*self.episode_lengths, *other.episode_lengths],
+            self.end_reasons + other.end_reasons,
         )
 
     def __str__(self) -> str:
@@ -192,6 +196,8 @@ def play_match(
         result.draws += outcome == "draw"
         result.losses += outcome == "loss"
         result.episode_lengths.append(env.steps)
+        if "end_reason" in infos[s]:
+            result.end_reasons[infos[s]["end_reason"]] += 1
     return result
 
 

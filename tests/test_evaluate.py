@@ -7,6 +7,7 @@ makes seat 0 win), so that counts are exact.
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -110,12 +111,19 @@ def test_match_result_summary():
     assert math.isnan(MatchResult().win_rate)
 
 
+def test_end_reasons_add_up_with_the_games():
+    first = MatchResult(wins=1, draws=1, end_reasons=Counter({"time limit": 1, "agent1 out": 1}))
+    second = MatchResult(losses=1, end_reasons=Counter({"agent0 out": 1}))
+    assert (first + second).end_reasons == {"time limit": 1, "agent1 out": 1, "agent0 out": 1}
+
+
 def test_match_results_add_up_as_one_match():
     first = MatchResult(wins=2, draws=1, losses=0, episode_lengths=[10, 20, 30])
     second = MatchResult(wins=1, draws=0, losses=3, episode_lengths=[5, 6, 7, 8])
     both = first + second
     assert (both.wins, both.draws, both.losses, both.n) == (3, 1, 3, 7)
     assert both.episode_lengths == [10, 20, 30, 5, 6, 7, 8]
+    assert both.end_reasons == {}
     assert both.win_interval == wilson_interval(3, 7)
     # the parts are left as they were, and an empty result is the sum's start
     assert (first.n, second.n) == (3, 4) and first.episode_lengths == [10, 20, 30]
@@ -137,6 +145,7 @@ def test_time_limit_draws_in_sumo_with_builtin_players():
     result = play_match("sumo-ants", "random", "zero", n_games=3, game_kwargs={"max_steps": 5})
     assert (result.wins, result.draws, result.losses) == (0, 3, 0)
     assert result.episode_lengths == [5, 5, 5]
+    assert result.end_reasons == {"time limit": 3}
 
 
 @pytest.mark.parametrize(
