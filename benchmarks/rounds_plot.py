@@ -72,13 +72,17 @@ def _cell(run: RunEnd, opponent: str, games: int) -> str:
 
 
 def markdown_table(runs: list[RunEnd], opponents: list[str]) -> str:
-    """One line per run: round, run, change, kept, and its ends (200 games, then 40)."""
-    head = ["round", "run", "change", "kept"]
+    """One line per run: round, run, change, kept, seed, time, timesteps, and its ends (200
+    games, then 40)."""
+    head = ["round", "run", "change", "kept", "seed", "minutes x workers", "timesteps"]
     for opponent in opponents:
         head += [f"vs {opponent}, 200 games", f"vs {opponent}, 40 games"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for run in runs:
-        cells = [str(run.round), run.run, run.change, run.kept]
+        row = run.row
+        timesteps = f"{int(row['timesteps']) / 1e6:.2f}M" if row["timesteps"] else ""
+        cells = [str(run.round), run.run, run.change, run.kept, row["seed"]]
+        cells += [f"{row['minutes']} x {row['workers']}", timesteps]
         for opponent in opponents:
             cells += [_cell(run, opponent, 200), _cell(run, opponent, 40)]
         lines.append("| " + " | ".join(cells) + " |")
