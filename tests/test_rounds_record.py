@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -78,3 +79,17 @@ def test_table_and_plot(rounds_plot: ModuleType, tmp_path: Path) -> None:
     out = tmp_path / "rounds.png"
     rounds_plot.plot(runs, "sumo-ants", ["zero", "random"], out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_each_row_names_its_runs_table_in_benchmarks_md(rows: list[dict[str, str]]) -> None:
+    headings = [
+        line.removeprefix("#### ")
+        for line in (ROOT / "docs" / "benchmarks.md").read_text().splitlines()
+        if line.startswith("#### ")
+    ]
+    env_ids = {"sumo-ants": "SumoAnts-v0", "run-to-goal-ants": "RunToGoalAnts-v0"}
+    for row in rows:
+        assert headings.count(row["table"]) == 1, (row["round"], row["table"])
+        assert row["table"].startswith(env_ids[row["game"]]), (row["round"], row["table"])
+        named = re.findall(r"\bround (\d+)\b", row["table"])  # the first round's name none
+        assert named[:1] in ([], [row["round"]]), (row["round"], row["table"])
