@@ -3,8 +3,8 @@
 The learner plays frozen snapshots of its past selves (drawn with ``delta`` at every reset),
 seated at random so every snapshot can play either seat; the exploration reward is annealed
 from 1 to 0 while the world's randomization rises: the paper's method, with the PPO settings of
-the project's preset (``sb3_selfplay/presets.py``). Sumo Ants' preset also has its own recipe (a
-policy per seat, an opponent curriculum, shaping terms; docs/hyperparameters.md), which
+the project's preset (``sb3_selfplay/presets.py``). Sumo Ants' preset also has its own recipe (the
+ring's half turn, an opponent curriculum, shaping terms; docs/hyperparameters.md), which
 ``sb3-selfplay train SumoAnts-v0`` uses and this loop leaves out. Before and after training it
 measures, on copies kept apart from the training store:
 

@@ -865,7 +865,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("shared", "separate"),
         default=None,
         help="symmetric games: one policy for both seats (shared) or one per seat (separate; "
-        "the preset's choice for Run to Goal and Sumo Ants)",
+        "the preset's choice for Run to Goal)",
     )
     preset_group.add_argument(
         "--self-match-envs",

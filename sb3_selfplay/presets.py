@@ -147,7 +147,8 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: (docs/benchmarks.md): a Run to Goal Ants policy fixed to one seat ran toward its goal several
 #: times faster per sample than one drawing its seat, which must learn both directions. Sumo's
 #: seats are alike (the ring is round) and each released Sumo agent is one file for both seats,
-#: so Sumo Humans shares one policy; Sumo Ants' own recipe (below) plays one per seat.
+#: so Sumo Humans shares one policy; so does Sumo Ants' own recipe (below), through the ring's
+#: half turn, since the fortieth round (before it, a policy per seat).
 #:
 #: Sumo Ants' own recipe (not the paper's). Measured with the MLP (docs/benchmarks.md, tenth to
 #: eighteenth rounds): with the paper's recipe (one shared policy, alpha 1 -> 0, the paper's
@@ -167,6 +168,13 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: had raised the std to 0.85. α is held at 0.5: falling to 0.2 over 4M timesteps a policy
 #: (thirty-ninth round, seed 2, 95 minutes on one core beside the preset) ended at 30% and 50%
 #: where the preset ended at 36% and 54% (a second 200 games against ``zero``: 34% and 31%).
+#: One policy for both seats through the ring's half turn (``seats`` shared,
+#: ``seat_symmetric_observation``; fortieth round, seed 3, 95 minutes on one core beside the
+#: per-seat preset, 6.8M timesteps each) ended at 36% against ``zero`` and 52% against
+#: ``random`` over 200 games where the per-seat pair ended at 31% and 42%, and it found the
+#: push earlier (50% of 40 against ``zero`` at the hour's mark, the pair 25%): the preset
+#: since, on one seed. Without the half turn one policy for both seats does not learn the game
+#: (thirty-third round: 2% and 19%), so the two keys go together.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
@@ -186,7 +194,7 @@ _GAME_RECIPES: dict[str, dict[str, Any]] = {
     },
     "run-to-goal-humans": {"seats": "separate"},
     "sumo-ants": {
-        "seats": "separate",
+        "seats": "shared",
         "ent_coef": 0.005,
         "alpha_start": 0.5,
         "alpha_end": 0.5,
@@ -203,16 +211,10 @@ _GAME_RECIPES: dict[str, dict[str, Any]] = {
             "push_reward_weight": 3.0,
             "reset_noise_floor": 1.0,
             "healthy_reward": 4.0,
+            "seat_symmetric_observation": True,
         },
     },
 }
-#: game keywords of a game's rl-zoo3 entry on top of the preset's. rl-zoo3 trains one model for
-#: both seats (``seat: random``), where ``sb3-selfplay train`` trains Sumo Ants' seats apart; Sumo's
-#: half turn (``seat_symmetric_observation``) lets one model learn the game once. Measured
-#: (docs/benchmarks.md, thirty-third round, seed 0, one policy for both seats in Sumo Ants'
-#: recipe): with it 23% against ``zero`` and 38% against ``random`` over 200 games, as the
-#: preset's two policies per seat; without it 2% and 19% (3.36M timesteps).
-_ZOO_GAME_KWARGS: dict[str, dict[str, Any]] = {"sumo-ants": {"seat_symmetric_observation": True}}
 
 #: values of the ``seats`` key
 SEATS = ("shared", "separate")
@@ -363,8 +365,7 @@ def _zoo_entry(env_id: str, algo: str, values: dict[str, Any]) -> list[str]:
     env_kwargs = [f"    delta: {values['delta']}"]
     if spec.role is None:
         env_kwargs.append("    seat: random")
-    game_kwargs = {**values["game_kwargs"], **_ZOO_GAME_KWARGS.get(spec.game, {})}
-    env_kwargs += [f"    {key}: {value}" for key, value in game_kwargs.items()]
+    env_kwargs += [f"    {key}: {value}" for key, value in values["game_kwargs"].items()]
     if values["fixed_opponents"]:
         env_kwargs.append(f"    fixed_opponents: {json.dumps(values['fixed_opponents'])}")
     # written only where not the preset's (SB3's default)

@@ -341,8 +341,8 @@ def test_train_recurrent_ppo(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr().out
-    final = SnapshotStore(run / "final").path("agent0-0", 1)  # Sumo Ants: a policy per seat
-    assert f"final snapshot of agent0-0: {final}" in out
+    final = SnapshotStore(run / "final").path("m0", 1)  # Sumo Ants: one policy for both seats
+    assert f"final snapshot of m0: {final}" in out
     assert load_snapshot(final).info.policy_class == "RecurrentActorCriticPolicy"
     assert json.loads((run / "run.json").read_text())["hyperparams"]["n_epochs"] == 3  # paper
 

@@ -203,10 +203,8 @@ def test_a_dying_worker_ends_train_with_its_cause(tmp_path):
     )
     assert done.returncode == 2, done.stderr[-3000:]
     last = done.stderr.strip().splitlines()[-1]
-    # Sumo Ants trains a policy per seat (its own recipe); the first seat's member fails first
-    assert (
-        last == "error: member agent0-0: an env worker failed: RuntimeError: boom: the env failed"
-    )
+    # Sumo Ants trains one policy for both seats (its own recipe), member m0
+    assert last == "error: member m0: an env worker failed: RuntimeError: boom: the env failed"
     assert (tmp_path / "marker").exists()
     assert not list(tmp_path.glob("MUJOCO_LOG.TXT"))
 

@@ -17,14 +17,17 @@ SHAPING = {
     "reset_noise_floor": 1.0,
     "healthy_reward": 4.0,
 }
+#: the preset's game kwargs: the shaping terms and the ring's half turn, which lets its one
+#: policy play both seats
+GAME_KWARGS = {**SHAPING, "seat_symmetric_observation": True}
 
 
 def test_the_preset_holds_the_recipe_for_both_algorithms_and_only_for_sumo_ants():
     for algo in ("ppo", "recurrentppo"):
         values = preset("SumoAnts-v0", algo)
-        assert values["seats"] == "separate"
+        assert values["seats"] == "shared"
         assert (values["alpha_start"], values["alpha_end"]) == (0.5, 0.5)
-        assert values["game_kwargs"] == SHAPING
+        assert values["game_kwargs"] == GAME_KWARGS
         assert values["fixed_opponents_start"] == {"zero": 1.0}
         assert values["fixed_opponents"] == {"zero": 0.25}
         assert values["opponent_mass_start"] == 0.25
@@ -35,10 +38,12 @@ def test_the_preset_holds_the_recipe_for_both_algorithms_and_only_for_sumo_ants(
     assert (humans["alpha_start"], humans["alpha_end"]) == (1.0, 0.0)
     # a fresh dict every call: a caller's edit does not reach the next run
     preset("SumoAnts-v0")["game_kwargs"]["healthy_reward"] = 9.0
-    assert preset("SumoAnts-v0")["game_kwargs"] == SHAPING
+    assert preset("SumoAnts-v0")["game_kwargs"] == GAME_KWARGS
 
 
-def test_a_default_run_trains_a_policy_per_seat_against_a_light_zero_in_the_fixed_world(tmp_path):
+def test_a_default_run_trains_one_half_turn_policy_against_a_light_zero_in_the_fixed_world(
+    tmp_path,
+):
     run = tmp_path / "run"
     with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=TINY, max_steps=16) as trainer:
         trainer.learn(ROLLOUT * 2)
@@ -49,17 +54,18 @@ def test_a_default_run_trains_a_policy_per_seat_against_a_light_zero_in_the_fixe
             env.unwrapped.opponent_mass_scale for m in trainer.members for env in m.venv.venv.envs
         ]
         epsilons = {m.name: m.venv.epsilon for m in trainer.members}
-    assert names == ["agent0-0", "agent1-0"]
+    assert names == ["m0"]  # one policy for both seats
     assert all(opponents == {"zero"} for opponents in seen.values()), seen  # inside the 1M
     assert all(g.gap_cost_weight == 1.0 and g.push_reward_weight == 3.0 for g in games)
     assert all(g.healthy_reward == 4.0 and g.reset_noise_floor == 1.0 for g in games)
+    assert all(g.seat_symmetric_observation for g in games)
     assert all(scale < 0.3 for scale in scales)  # the handicap starts at 0.25
-    assert epsilons == {"agent0-0": 0.01, "agent1-0": 0.01}
+    assert epsilons == {"m0": 0.01}
     for name in names:
         assert {level for _, level in logged(run, "selfplay/randomization", name)} == {0.0}
         assert {alpha for _, alpha in logged(run, "selfplay/alpha", name)} == {0.5}
     recorded = json.loads((run / "run.json").read_text())["hyperparams"]
-    assert recorded["game_kwargs"] == SHAPING and recorded["seats"] == "separate"
+    assert recorded["game_kwargs"] == GAME_KWARGS and recorded["seats"] == "shared"
 
 
 def test_the_zoo_entry_carries_the_recipe_to_the_callback_and_the_envs():
@@ -67,11 +73,9 @@ def test_the_zoo_entry_carries_the_recipe_to_the_callback_and_the_envs():
     entry = parsed["sb3_selfplay/SumoAnts-v0"]
     assert {key: entry["env_kwargs"][key] for key in SHAPING} == SHAPING
     assert entry["env_kwargs"]["fixed_opponents"] == {"zero": 0.25}
-    # rl-zoo3's one model plays both seats: the half turn, which the trainer's per-seat
-    # policies do not need (the preset's own game kwargs leave it out)
+    # rl-zoo3's one model plays both seats, as the trainer's one policy: through the half turn
     assert entry["env_kwargs"]["seat"] == "random"
     assert entry["env_kwargs"]["seat_symmetric_observation"] is True
-    assert "seat_symmetric_observation" not in preset("SumoAnts-v0")["game_kwargs"]
     assert "epsilon=0.01" in entry["normalize"]
     kwargs = entry["callback"][0]["sb3_selfplay.callbacks.SelfPlayCallback"]
     callback = SelfPlayCallback("store", **kwargs)  # what rl-zoo3 builds from the entry

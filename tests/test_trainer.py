@@ -103,7 +103,7 @@ def test_members_per_seat_when_seats_are_separate():
     with pytest.raises(TrainerError, match="seats must be one of"):
         member_specs("SumoAnts-v0", 1, seats="both")
     assert preset("RunToGoalAnts-v0")["seats"] == "separate"
-    assert preset("SumoAnts-v0")["seats"] == "separate"  # its own recipe
+    assert preset("SumoAnts-v0")["seats"] == "shared"  # its own recipe: through the half turn
     assert preset("SumoHumans-v0")["seats"] == "shared"
 
 
@@ -200,7 +200,7 @@ def test_bad_run_directories(tmp_path):
         SelfPlayTrainer("RunToGoalAnts-v0", run, resume=True)
     with pytest.raises(TrainerError, match="already holds a run"):
         SelfPlayTrainer("SumoAnts-v0", run)
-    state_file = run / "checkpoints" / "agent0-0" / "state.json"  # Sumo Ants: a policy per seat
+    state_file = run / "checkpoints" / "m0" / "state.json"  # Sumo Ants: one policy for both seats
     state = json.loads(state_file.read_text())
     state["observation_shape"] = [395]
     state_file.write_text(json.dumps(state))
