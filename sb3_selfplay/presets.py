@@ -153,7 +153,7 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: Sumo Ants' own recipe (not the paper's). Measured with the MLP (docs/benchmarks.md, tenth to
 #: eighteenth rounds): with the paper's recipe (one shared policy, alpha 1 -> 0, the paper's
 #: dense reward) every Sumo Ants hour stayed at 5-8% against ``zero`` and 7-20% against
-#: ``random``. This one (a policy per seat, alpha held at 0.5, an opponent curriculum: every
+#: ``random``. This one (then a policy per seat, alpha held at 0.5, an opponent curriculum: every
 #: episode against a lightened ``zero`` for 1M timesteps per policy, then 25%, the opponent's
 #: mass 0.25 -> 1 and the randomization held at 0 for 1M then 0 -> 1 over 2M, a floor under
 #: the normalization, and shaping terms that pay for closing in, pushing, standing and the
