@@ -7,9 +7,11 @@ fixed players, with tighter intervals than the 40 games a checkpoint gets there.
 Each run's ``training.json`` names its last checkpoint (a file per seat for ``seats="separate"``);
 its games use seeds apart from learning.py's (10,000 on, where learning.py plays 1,000 on), the
 seats alternating (``--by-seat``: half the games from each seat, on seeds apart from those
-again, 40,000 and 45,000 on against ``zero``, and each seat's result printed as well). Prints
-W/D/L with the 95% Wilson interval per run and over the runs together (what the recipe's hour
-gives, not one hour's draw).
+again, 40,000 and 45,000 on against ``zero``, and each seat's result printed as well).
+``--opponents zero random released`` adds the paper's released agent, played as learning.py
+plays it (half the games from each seat; a half-turn run's from seat 1 only), seeds 50,000 on.
+Prints W/D/L with the 95% Wilson interval per run and over the runs together (what the
+recipe's hour gives, not one hour's draw).
 
 learning.py keeps checkpoints of the first member of each seat only; ``--member m1`` plays
 another member of a pool (``--pool 2``, ``seats`` ``shared``) instead: its latest snapshot in
@@ -24,15 +26,16 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from learning import _observation_kwargs, _player  # noqa: E402
+from _common import default_zoo  # noqa: E402
+from learning import _observation_kwargs, _player, play_released  # noqa: E402
 
 from sb3_selfplay.evaluate import MatchResult, play_match  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
 from sb3_selfplay.store import SnapshotStore  # noqa: E402
 from sb3_selfplay.trainer import STORE  # noqa: E402
 
-#: first game seed per fixed player (learning.py's are 1,000 and 2,000)
-SEEDS = {"zero": 10_000, "random": 20_000}
+#: first game seed per fixed player (learning.py's are 1,000, 2,000 and 3,000)
+SEEDS = {"zero": 10_000, "random": 20_000, "released": 50_000}
 
 
 def _cell(match: MatchResult) -> str:
@@ -64,6 +67,9 @@ def main() -> None:
         help="play half the games from each seat and print each seat's result as well",
     )
     parser.add_argument(
+        "--zoo", type=Path, default=default_zoo(), help="folder of the released agent-zoo files"
+    )
+    parser.add_argument(
         "--member",
         help="play this member's latest snapshot in each run's store (a pool with seats "
         "'shared') instead of the last checkpoint",
@@ -86,6 +92,13 @@ def main() -> None:
         seats = (0, 1) if args.by_seat else ("alternate",)
         cells = []
         for name in args.opponents:
+            if name == "released":  # learning.py's seats for it (seat 1 only in a half-turn game)
+                match = play_released(game, player, game_kwargs, args.games, SEEDS[name], args.zoo)
+                if match is None:
+                    sys.exit(f"no released agent of {game} in {args.zoo} (--zoo)")
+                pooled[name] += match
+                cells.append(f"vs {name} {_cell(match)}")
+                continue
             parts = {
                 seat: play_match(
                     game,

@@ -93,6 +93,47 @@ def _half_turn(game: str, seat: int, kwargs: dict[str, Any]) -> HalfTurn | None:
     return HalfTurn(structure)
 
 
+def released_seats(kwargs: dict[str, Any]) -> tuple[int, ...]:
+    """The learner's seats in its games against the released agent: both, half the games each,
+    but in a ``seat_symmetric_observation`` game only seat 1, so that the released agent plays
+    seat 0, where it starts as in the paper's game and reads its own observation unturned
+    (seat 1 starts turned by pi there, which the released agent was never trained from; it
+    still sees the learner's torso turned by pi)."""
+    return (1,) if kwargs.get("seat_symmetric_observation") else (0, 1)
+
+
+def play_released(
+    game: str, player: Any, kwargs: dict[str, Any], n_games: int, seed: int, zoo: Path
+) -> MatchResult | None:
+    """``player`` (a checkpoint: one file, or a file per seat) against the game's released
+    agent, the learner's seats from :func:`released_seats` with ``n_games`` split between them;
+    ``None`` where ``zoo`` lacks the game's released files.
+
+    :param kwargs: the run's observation kwargs (:func:`_observation_kwargs`)
+    :param seed: the first game's seed for the learner's seat 0 (``seed + 1`` for seat 1)
+    """
+    released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
+    if not released or not all(path.is_file() for path in released.values()):
+        return None
+    seats = released_seats(kwargs)
+    total = MatchResult()
+    for seat in seats:  # the released agents are seat-specific: the learner takes the other
+        ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
+        if kwargs:  # it reads its observation as in the paper's game
+            ref = _PaperObservation(ref, _half_turn(game, 1 - seat, kwargs))
+        learner = player if isinstance(player, str) else player[seat]
+        total += play_match(
+            game,
+            learner,
+            ref,
+            n_games=max(1, n_games // len(seats)),
+            seat_a=seat,
+            seed=seed + seat,
+            game_kwargs=kwargs,
+        )
+    return total
+
+
 def _observation_kwargs(out: Path) -> dict[str, Any]:
     """The run's observation kwargs (``trainer.OBSERVATION_KWARGS``; the rest of its game kwargs
     shape the reward or the curriculum: the checkpoints are measured in the paper's game)."""
@@ -261,33 +302,16 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     zoo = Path(args.zoo)
     released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
     have_released = bool(released) and all(p.is_file() for p in released.values())
-    half = max(1, args.games // 2)
     kwargs = _observation_kwargs(out)
-    # the released agent of seat 1 - s reads its observation unturned; the same for every row
-    half_turns = {seat: _half_turn(game, 1 - seat, kwargs) for seat in (0, 1)}
     for row in rows:
         path = _player(row)
         for fixed, seed in (("zero", 1000), ("random", 2000)):
             match = play_match(game, path, fixed, n_games=args.games, seed=seed, game_kwargs=kwargs)
             row[fixed] = _result(match)
-        if have_released:  # the released agents are seat-specific: the learner takes the other
-            total = MatchResult()
-            for seat in (0, 1):
-                ref = load_reference_agent(released[1 - seat], game, seat=1 - seat)
-                if kwargs:
-                    ref = _PaperObservation(ref, half_turns[seat])
-                learner = path if isinstance(path, str) else path[seat]
-                part = play_match(
-                    game,
-                    learner,
-                    ref,
-                    n_games=half,
-                    seat_a=seat,
-                    seed=3000 + seat,
-                    game_kwargs=kwargs,
-                )
-                total += part
-            row["released"] = _result(total)
+        if have_released:
+            released_match = play_released(game, path, kwargs, args.games, 3000, zoo)
+            assert released_match is not None  # have_released: the files are there
+            row["released"] = _result(released_match)
         print(
             f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "
             f"zero {row['zero']['win_rate']:.0%}, random {row['random']['win_rate']:.0%}"

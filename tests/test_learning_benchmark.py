@@ -83,3 +83,29 @@ def test_the_released_agent_reads_the_papers_observation(learning, kwargs, seat)
         assert np.abs(observation[: expected.size] - expected).max() > 0.1
     if "egocentric_observation" in kwargs:
         assert observation.size > expected.size
+
+
+def test_in_a_half_turn_game_the_released_agent_plays_seat_0_where_it_starts_as_in_the_paper(
+    learning,
+):
+    assert learning.released_seats({}) == (0, 1)
+    assert learning.released_seats({"egocentric_observation": True}) == (0, 1)
+    half_turn = {"seat_symmetric_observation": True}
+    assert learning.released_seats(half_turn) == (1,)  # the learner's seat; the agent's is 0
+    paper = make_game("sumo-ants", parallel=False)
+    turned = make_game("sumo-ants", parallel=False, **half_turn)
+    for seed in range(5):
+        paper.reset(seed=seed)
+        turned.reset(seed=seed)
+        for seat, same in ((0, True), (1, False)):
+            index = paper.agents[seat].qpos_slice
+            start = np.abs(paper.data.qpos[index] - turned.data.qpos[index]).max()
+            assert (start < 1e-12) == same, (seed, seat, start)
+        # seat 0's own blocks read as in the paper's game: its observation starts with its qpos
+        own = paper.agents[0].nq
+        np.testing.assert_allclose(turned._observe(0)[:own], paper._observe(0)[:own])
+
+
+def test_play_released_needs_the_released_files(learning, tmp_path):
+    assert learning.play_released("sumo-ants", "zero", {}, 2, 0, tmp_path) is None
+    assert learning.play_released("kick-and-defend", "zero", {}, 2, 0, tmp_path) is None
