@@ -198,6 +198,17 @@ def _game_kwargs(max_steps: int | None, extra: dict[str, Any] | None = None) -> 
     return {**(extra or {}), **({} if max_steps is None else {"max_steps": max_steps})}
 
 
+def _players_game_kwargs(game: str, players: list[Any], given: dict[str, Any] | None) -> Any:
+    """``--game-kwargs`` where given; else the observation kwargs the snapshot players were
+    trained with, as far as their game tag records them: a Sumo snapshot of a half-turn run
+    (Sumo Ants' preset) records ``sumo-ants:half-turn``, so its game reads the ring's half turn.
+    """
+    if given is not None:
+        return given
+    tags = {player.info.game for player in players if isinstance(player, Snapshot)}
+    return {"seat_symmetric_observation": True} if f"{game}:half-turn" in tags else None
+
+
 def _load_player(spec: str, game: str, seat: int | None) -> Any:
     """Turn a command-line player into something :func:`~sb3_selfplay.evaluate.play_match`
     accepts.
@@ -520,7 +531,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             seat_a=seat_a,
             seed=args.seed,
             deterministic=not args.stochastic,
-            game_kwargs=_game_kwargs(args.max_steps, args.game_kwargs),
+            game_kwargs=_game_kwargs(
+                args.max_steps,
+                _players_game_kwargs(args.game, [player_a, player_b], args.game_kwargs),
+            ),
             progress=not args.no_progress_bar,
         )
     except (TypeError, ValueError) as exc:  # a player that does not fit the game, a bad kwarg
@@ -576,7 +590,9 @@ def _cmd_crossplay(args: argparse.Namespace) -> int:
             n_games=args.games,
             seed=args.seed,
             deterministic=not args.stochastic,
-            game_kwargs=_game_kwargs(args.max_steps, args.game_kwargs),
+            game_kwargs=_game_kwargs(
+                args.max_steps, _players_game_kwargs(args.game, loaded, args.game_kwargs)
+            ),
             progress=not args.no_progress_bar,
         )
     except (TypeError, ValueError) as exc:
@@ -677,7 +693,8 @@ def _add_match_options(parser: argparse.ArgumentParser, games_default: int) -> N
         default=None,
         metavar="JSON",
         help="keyword arguments of the game, as the players' run had them where they change "
-        "the observation, e.g. '{\"seat_symmetric_observation\": true}' (default: the paper's)",
+        "the observation, e.g. '{\"seat_symmetric_observation\": true}' (default: the paper's, "
+        "or the ring's half turn where a snapshot player was trained with it)",
     )
     parser.add_argument(
         "--stochastic",

@@ -8,6 +8,7 @@ import yaml
 from tiny_run import ROLLOUT, TINY, logged
 
 from sb3_selfplay.callbacks import SelfPlayCallback
+from sb3_selfplay.cli import main
 from sb3_selfplay.presets import _zoo_entry, preset
 from sb3_selfplay.trainer import SelfPlayTrainer
 
@@ -82,3 +83,18 @@ def test_the_zoo_entry_carries_the_recipe_to_the_callback_and_the_envs():
     assert (callback.annealing.start, callback.annealing.end) == (0.5, 0.5)
     assert callback.opponent_mix.value_at(999_999) == {"zero": 1.0}
     assert callback.opponent_mix.value_at(2_000_000) == {"zero": 0.25}
+
+
+def test_the_cli_plays_a_default_runs_snapshot_in_its_half_turn_game(tmp_path, capsys):
+    run = tmp_path / "run"
+    with SelfPlayTrainer("SumoAnts-v0", run, hyperparams=TINY, max_steps=16) as trainer:
+        trainer.learn(ROLLOUT)
+        final = str(trainer.save_finals()["m0"])
+    short = ["--games", "2", "--max-steps", "5", "--no-progress-bar"]
+    # no --game-kwargs: the snapshot's game tag (sumo-ants:half-turn) says how to build it
+    assert main(["evaluate", "sumo-ants", final, "random", *short]) == 0
+    assert "2 games:" in capsys.readouterr().out
+    assert main(["crossplay", "sumo-ants", final, "random", *short]) == 0
+    # --game-kwargs wins over the tag: the paper's game refuses the snapshot, naming both games
+    assert main(["evaluate", "sumo-ants", final, "random", "--game-kwargs", "{}", *short]) == 2
+    assert "sumo-ants:half-turn" in capsys.readouterr().err
