@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import default_zoo  # noqa: E402
-from learning import _observation_kwargs, _player, play_released  # noqa: E402
+from learning import _observation_kwargs, _player, play_released, released_files  # noqa: E402
 
 from sb3_selfplay.evaluate import MatchResult, play_match  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
@@ -93,9 +93,10 @@ def main() -> None:
         cells = []
         for name in args.opponents:
             if name == "released":  # learning.py's seats for it (seat 1 only in a half-turn game)
-                match = play_released(game, player, game_kwargs, args.games, SEEDS[name], args.zoo)
-                if match is None:
+                released = released_files(game, args.zoo)
+                if released is None:
                     sys.exit(f"no released agent of {game} in {args.zoo} (--zoo)")
+                match = play_released(game, player, game_kwargs, args.games, SEEDS[name], released)
                 pooled[name] += match
                 cells.append(f"vs {name} {_cell(match)}")
                 continue

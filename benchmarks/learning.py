@@ -102,19 +102,30 @@ def released_seats(kwargs: dict[str, Any]) -> tuple[int, ...]:
     return (1,) if kwargs.get("seat_symmetric_observation") else (0, 1)
 
 
-def play_released(
-    game: str, player: Any, kwargs: dict[str, Any], n_games: int, seed: int, zoo: Path
-) -> MatchResult | None:
-    """``player`` (a checkpoint: one file, or a file per seat) against the game's released
-    agent, the learner's seats from :func:`released_seats` with ``n_games`` split between them;
-    ``None`` where ``zoo`` lacks the game's released files.
-
-    :param kwargs: the run's observation kwargs (:func:`_observation_kwargs`)
-    :param seed: the first game's seed for the learner's seat 0 (``seed + 1`` for seat 1)
-    """
+def released_files(game: str, zoo: Path) -> dict[int, Path] | None:
+    """The game's released agent files in ``zoo``, per seat it plays; ``None`` where the game
+    has none or ``zoo`` lacks one."""
     released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
     if not released or not all(path.is_file() for path in released.values()):
         return None
+    return released
+
+
+def play_released(
+    game: str,
+    player: Any,
+    kwargs: dict[str, Any],
+    n_games: int,
+    seed: int,
+    released: dict[int, Path],
+) -> MatchResult:
+    """``player`` (a checkpoint: one file, or a file per seat) against the game's released
+    agent, the learner's seats from :func:`released_seats` with ``n_games`` split between them.
+
+    :param kwargs: the run's observation kwargs (:func:`_observation_kwargs`)
+    :param seed: the first game's seed for the learner's seat 0 (``seed + 1`` for seat 1)
+    :param released: the agent's files per seat, from :func:`released_files`
+    """
     seats = released_seats(kwargs)
     total = MatchResult()
     for seat in seats:  # the released agents are seat-specific: the learner takes the other
@@ -300,22 +311,19 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
     """Every checkpoint against zero, random, the released agent; Elo among checkpoints."""
     game = ENV_IDS[args.env_id.split("/")[-1]].game
     zoo = Path(args.zoo)
-    released = {seat: zoo / name for seat, name in RELEASED.get(game, {}).items()}
-    have_released = bool(released) and all(p.is_file() for p in released.values())
+    released = released_files(game, zoo)
     kwargs = _observation_kwargs(out)
     for row in rows:
         path = _player(row)
         for fixed, seed in (("zero", 1000), ("random", 2000)):
             match = play_match(game, path, fixed, n_games=args.games, seed=seed, game_kwargs=kwargs)
             row[fixed] = _result(match)
-        if have_released:
-            released_match = play_released(game, path, kwargs, args.games, 3000, zoo)
-            assert released_match is not None  # have_released: the files are there
-            row["released"] = _result(released_match)
+        if released is not None:
+            row["released"] = _result(play_released(game, path, kwargs, args.games, 3000, released))
         print(
             f"checkpoint {row['checkpoint']} ({row['timesteps']} steps): "
             f"zero {row['zero']['win_rate']:.0%}, random {row['random']['win_rate']:.0%}"
-            + (f", released {row['released']['win_rate']:.0%}" if have_released else ""),
+            + (f", released {row['released']['win_rate']:.0%}" if released is not None else ""),
             flush=True,
         )
     players = {f"c{row['checkpoint']}": _player(row) for row in rows}
@@ -325,7 +333,7 @@ def evaluate(args: argparse.Namespace, out: Path, rows: list[dict[str, Any]]) ->
         row["elo"] = ratings[f"c{row['checkpoint']}"]
     return {
         "game": game,
-        "released": {str(k): str(v) for k, v in released.items()} if have_released else None,
+        "released": {str(k): str(v) for k, v in released.items()} if released is not None else None,
         "rows": rows,
     }
 

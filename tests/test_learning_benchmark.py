@@ -106,6 +106,10 @@ def test_in_a_half_turn_game_the_released_agent_plays_seat_0_where_it_starts_as_
         np.testing.assert_allclose(turned._observe(0)[:own], paper._observe(0)[:own])
 
 
-def test_play_released_needs_the_released_files(learning, tmp_path):
-    assert learning.play_released("sumo-ants", "zero", {}, 2, 0, tmp_path) is None
-    assert learning.play_released("kick-and-defend", "zero", {}, 2, 0, tmp_path) is None
+def test_the_released_agent_is_played_only_where_its_files_are(learning, tmp_path):
+    assert learning.released_files("sumo-ants", tmp_path) is None
+    assert learning.released_files("kick-and-defend", tmp_path) is None
+    (tmp_path / learning.RELEASED["sumo-ants"][0]).write_bytes(b"")
+    assert learning.released_files("sumo-ants", tmp_path) == {
+        seat: tmp_path / name for seat, name in learning.RELEASED["sumo-ants"].items()
+    }
