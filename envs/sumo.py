@@ -130,6 +130,8 @@ class SumoGame(TwoPlayerGame):
 
     tracks_contacts = True
     RING_HEIGHT = 0.5
+    #: what ``seat_symmetric_observation`` appends to :attr:`observation_tag`
+    HALF_TURN_TAG = ":half-turn"
 
     def __init__(
         self,
@@ -216,7 +218,7 @@ class SumoGame(TwoPlayerGame):
 
     @property
     def observation_tag(self) -> str:
-        return self.name + (":half-turn" if self.seat_symmetric_observation else "")
+        return self.name + (self.HALF_TURN_TAG if self.seat_symmetric_observation else "")
 
     def _start_yaw(self, seat: int) -> float:
         yaw = _START_YAWS[self.body.name][0]

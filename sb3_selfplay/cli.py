@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .envs import GAMES, TwoPlayerGame, make_game, positive_fraction, unit_interval
+from .envs import GAMES, SumoGame, TwoPlayerGame, make_game, positive_fraction, unit_interval
 from .evaluate import CrossPlayResult, cross_play, play_match, plot_cross_play
 from .opponents import OPPONENT_KINDS
 from .reference import REFERENCE_GAMES, ZOO_FILES, ReferenceFormatError, load_reference_agent
@@ -206,7 +206,8 @@ def _players_game_kwargs(game: str, players: list[Any], given: dict[str, Any] | 
     if given is not None:
         return given
     tags = {player.info.game for player in players if isinstance(player, Snapshot)}
-    return {"seat_symmetric_observation": True} if f"{game}:half-turn" in tags else None
+    half_turn = f"{game}{SumoGame.HALF_TURN_TAG}"
+    return {"seat_symmetric_observation": True} if half_turn in tags else None
 
 
 def _load_player(spec: str, game: str, seat: int | None) -> Any:
