@@ -37,12 +37,15 @@ TARGETS = {
 class RunEnd:
     """One learning.py run's row of ``rounds.csv``."""
 
-    game: str
-    round: int
-    run: str
-    change: str
-    kept: str
     row: dict[str, str]
+
+    @property
+    def game(self) -> str:
+        return self.row["game"]
+
+    @property
+    def round(self) -> int:
+        return int(self.row["round"])
 
     def end(self, opponent: str) -> tuple[int, int] | None:
         """(wins, games) of the run's end against ``opponent``: the 200-game end where there is
@@ -57,10 +60,7 @@ class RunEnd:
 def read_rounds(path: Path = ROUNDS_CSV) -> list[RunEnd]:
     """The rows of ``rounds.csv``, in file order."""
     with path.open(newline="") as handle:
-        return [
-            RunEnd(row["game"], int(row["round"]), row["run"], row["change"], row["kept"], row)
-            for row in csv.DictReader(handle)
-        ]
+        return [RunEnd(row) for row in csv.DictReader(handle)]
 
 
 def _cell(run: RunEnd, opponent: str, games: int) -> str:
@@ -81,7 +81,7 @@ def markdown_table(runs: list[RunEnd], opponents: list[str]) -> str:
     for run in runs:
         row = run.row
         timesteps = f"{int(row['timesteps']) / 1e6:.2f}M" if row["timesteps"] else ""
-        cells = [str(run.round), run.run, run.change, run.kept, row["seed"]]
+        cells = [str(run.round), row["run"], row["change"], row["kept"], row["seed"]]
         cells += [f"{row['minutes']} x {row['workers']}", timesteps]
         for opponent in opponents:
             cells += [_cell(run, opponent, 200), _cell(run, opponent, 40)]
@@ -105,7 +105,7 @@ def plot(runs: list[RunEnd], game: str, opponents: list[str], out: Path) -> None
             wins, games = end
             low, high = wilson_interval(wins, games)
             x = run.round + 0.25 * (offset - (per_round[run.round] - 1) / 2)
-            colour = "tab:green" if run.kept in ("yes", "preset") else "tab:grey"
+            colour = "tab:green" if run.row["kept"] in ("yes", "preset") else "tab:grey"
             ax.errorbar(
                 x,
                 wins / games,
