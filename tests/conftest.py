@@ -5,8 +5,12 @@ This runs before any test module imports mujoco (MuJoCo reads ``MUJOCO_GL`` at i
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from collections import Counter
+from pathlib import Path
+from types import ModuleType
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -78,3 +82,19 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
     terminalreporter.section("why tests were skipped", sep="-")
     for reason, count in reasons.most_common():
         terminalreporter.write_line(f"{count} skipped: {reason}")
+
+
+@pytest.fixture(scope="session")
+def load_benchmark():
+    """Factory: import a script of ``benchmarks/`` (not a package) by its file name."""
+    folder = Path(__file__).resolve().parent.parent / "benchmarks"
+
+    def load(name: str) -> ModuleType:
+        spec = importlib.util.spec_from_file_location(f"benchmark_{name}", folder / f"{name}.py")
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # a dataclass in it looks its module up there
+        spec.loader.exec_module(module)
+        return module
+
+    return load

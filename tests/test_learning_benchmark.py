@@ -3,8 +3,6 @@ the released agent it is measured against still reads the paper's observation of
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 from types import ModuleType
 
 import mujoco
@@ -12,16 +10,10 @@ import numpy as np
 import pytest
 from sb3_selfplay.envs import make_game
 
-BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
-
 
 @pytest.fixture(scope="module")
-def learning() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("learning_benchmark", BENCHMARKS / "learning.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def learning(load_benchmark) -> ModuleType:
+    return load_benchmark("learning")
 
 
 class _Recorder:

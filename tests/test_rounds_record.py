@@ -4,9 +4,7 @@ run's games add up, and ``benchmarks/rounds_plot.py`` reads it into tables and a
 from __future__ import annotations
 
 import csv
-import importlib.util
 import re
-import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -17,15 +15,8 @@ OPPONENTS = ("zero", "random", "released")
 
 
 @pytest.fixture(scope="module")
-def rounds_plot() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "rounds_plot", ROOT / "benchmarks" / "rounds_plot.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks its module up there
-    spec.loader.exec_module(module)
-    return module
+def rounds_plot(load_benchmark) -> ModuleType:
+    return load_benchmark("rounds_plot")
 
 
 @pytest.fixture(scope="module")
