@@ -19,15 +19,19 @@ Usage::
     python benchmarks/recipe_throughput.py                         # Run to Goal Ants, ~4 min
     python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 4:thread 16:subproc
     python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 8:thread 8:thread:4 8:thread:8
+    python benchmarks/recipe_throughput.py SumoAnts-v0 --setups 4:dummy 4:thread --rollout 8192 \
+        --hyperparams '{"fixed_opponents_start": {"zero": 0.25}}'  # opponents as after 2M
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 from _common import (
@@ -64,14 +68,28 @@ def parse_setup(text: str) -> tuple[int, str, int]:
 
 
 def build_trainer(
-    env_id: str, folder: Path, n_envs: int, vec_env: str, self_matches: int, rollout: int
+    env_id: str,
+    folder: Path,
+    n_envs: int,
+    vec_env: str,
+    self_matches: int,
+    rollout: int,
+    overrides: dict[str, Any] | None = None,
 ) -> SelfPlayTrainer:
     """A fresh run of ``env_id`` in ``folder`` with this setup. Every member is built, so each
     has its initial snapshot in the store and the first one, the one timed, plays frozen
-    opponents (a Run to Goal member draws the other seat's)."""
+    opponents (a Run to Goal member draws the other seat's).
+
+    :param overrides: preset keys over the preset's, under the setup's own keys
+    """
     if rollout % n_envs:
         raise SystemExit(f"--rollout {rollout} is not a multiple of n_envs {n_envs}")
-    hyperparams: dict = {"n_envs": n_envs, "n_steps": rollout // n_envs, "vec_env": vec_env}
+    hyperparams: dict[str, Any] = {
+        **(overrides or {}),
+        "n_envs": n_envs,
+        "n_steps": rollout // n_envs,
+        "vec_env": vec_env,
+    }
     if self_matches:
         hyperparams.update(self_match_envs=self_matches, seats="shared")
     return SelfPlayTrainer(env_id, folder, hyperparams=hyperparams, seed=0)
@@ -92,6 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rollouts", type=positive_int, default=2, help="per timed round")
     parser.add_argument("--repeats", type=positive_int, default=3, help="timed rounds")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
+    parser.add_argument(
+        "--hyperparams",
+        type=json.loads,
+        default=None,
+        help="JSON overrides of the preset for every setup, e.g. Sumo Ants' opponent mix after its "
+        'first 2M timesteps from the start: \'{"fixed_opponents_start": {"zero": 0.25}}\'',
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)  # as the trainer's workers: small networks, envs on the cores
 
@@ -104,7 +129,9 @@ def main(argv: list[str] | None = None) -> int:
             for name, (n_envs, vec_env, sm) in zip(names, args.setups, strict=True):
                 folder = Path(tmp) / name.replace(":", "-")
                 trainers.append(
-                    build_trainer(args.env_id, folder, n_envs, vec_env, sm, args.rollout)
+                    build_trainer(
+                        args.env_id, folder, n_envs, vec_env, sm, args.rollout, args.hyperparams
+                    )
                 )
                 members[name] = trainers[-1].members[0]
                 members[name].train_rollouts(1)  # warm up: first snapshots, caches, imports
@@ -134,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.env_id}, the preset's first member, rollouts of {args.rollout} timesteps, "
         f"{args.rollouts} per timed round, median of {args.repeats} interleaved rounds, "
         "torch threads 1"
+        + (f", preset overrides {json.dumps(args.hyperparams)}" if args.hyperparams else "")
     )
     print(f"{today()}; {machine_description()}\n{setup}\n")
     print(text_table(header, rows))
