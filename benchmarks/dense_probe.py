@@ -16,12 +16,12 @@ seat.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 import torch
 from _probe import EpisodeProgress, preset_ppo
 
+from sb3_selfplay.cli import json_object
 from sb3_selfplay.presets import preset
 from sb3_selfplay.view import SelfPlayEnv
 
@@ -53,11 +53,13 @@ def main() -> None:
     parser.add_argument("--opponent", default="zero", help="zero, random or a snapshot file")
     parser.add_argument("--timesteps", type=int, default=600_000)
     parser.add_argument("--every", type=int, default=50_000)
-    parser.add_argument("--hyperparams", default=None, help="JSON overrides of the preset")
+    parser.add_argument(
+        "--hyperparams", type=json_object, default={}, help="JSON overrides of the preset"
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     values = preset("RunToGoalAnts-v0")
-    values.update(json.loads(args.hyperparams) if args.hyperparams else {})
+    values.update(args.hyperparams)
     if args.log_std_init is not None:
         values["log_std_init"] = args.log_std_init
     seat = args.seat if args.seat == "random" else int(args.seat)

@@ -36,6 +36,7 @@ from sb3_selfplay.envs import GAMES, make_game  # noqa: E402
 from sb3_selfplay.envs.symmetry import HalfTurn  # noqa: E402
 
 import sb3_selfplay  # noqa: E402,F401
+from sb3_selfplay.cli import json_object  # noqa: E402
 from sb3_selfplay.evaluate import MatchResult, cross_play, play_match  # noqa: E402
 from sb3_selfplay.reference import ReferencePolicy, load_reference_agent  # noqa: E402
 from sb3_selfplay.registration import ENV_IDS  # noqa: E402
@@ -219,7 +220,7 @@ def train(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     (:func:`~sb3_selfplay.trainer.train_in_workers`, as ``sb3-selfplay train --workers``),
     restarted from the run's checkpoints for each checkpoint interval.
     """
-    overrides = json.loads(args.hyperparams) if args.hyperparams else {}
+    overrides = args.hyperparams or {}
     kwargs = {
         "env_id": args.env_id,
         "run_dir": out / "run",
@@ -433,6 +434,7 @@ def main() -> None:
     parser.add_argument("--algo", default="ppo", choices=("ppo", "recurrentppo"))
     parser.add_argument(
         "--hyperparams",
+        type=json_object,
         default=None,
         help="JSON overrides of the preset, e.g. '{\"learning_rate\": 1e-3}'",
     )

@@ -44,6 +44,7 @@ from _common import (
     today,
 )
 
+from sb3_selfplay.cli import json_object
 from sb3_selfplay.trainer import Member, SelfPlayTrainer
 
 VEC_ENVS = ("dummy", "thread", "subproc")
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument(
         "--hyperparams",
-        type=json.loads,
+        type=json_object,
         default=None,
         help="JSON overrides of the preset for every setup, e.g. Sumo Ants' opponent mix after its "
         'first 2M timesteps from the start: \'{"fixed_opponents_start": {"zero": 0.25}}\'',

@@ -62,7 +62,6 @@ PPO is: is an off-policy learner's sample efficiency worth its cost per sample h
 from __future__ import annotations
 
 import argparse
-import json
 
 import gymnasium
 import numpy as np
@@ -72,6 +71,7 @@ from sb3_selfplay.envs.bodies import AgentIndex
 from stable_baselines3.common.callbacks import CallbackList
 
 from sb3_selfplay.callbacks import OpponentHandicap, RandomizationCurriculum
+from sb3_selfplay.cli import json_object
 from sb3_selfplay.trainer import TrainerError, _resolve_hyperparams
 from sb3_selfplay.view import SelfPlayEnv
 
@@ -230,7 +230,9 @@ def main() -> None:
         "--opponent-mass-final", type=float, default=None, help="the mass scale at the end"
     )
     parser.add_argument("--mass-timesteps", type=int, default=1_500_000)
-    parser.add_argument("--game-kwargs", default="{}", help="JSON game keyword arguments")
+    parser.add_argument(
+        "--game-kwargs", type=json_object, default={}, help="JSON game keyword arguments"
+    )
     parser.add_argument("--opponent", default="zero")
     parser.add_argument(
         "--alpha", type=float, default=1.0, help="exploration weight (1: dense reward only)"
@@ -269,7 +271,8 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=None, help="PPO's hidden units per layer")
     parser.add_argument(
         "--hyperparams",
-        default="{}",
+        type=json_object,
+        default={},
         help="JSON overrides of the preset's PPO keys, as learning.py's, e.g."
         ' \'{"batch_size": 128, "n_epochs": 10}\'',
     )
@@ -281,7 +284,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    overrides = json.loads(args.hyperparams)
+    overrides = args.hyperparams
     try:  # the trainer's own resolution: the preset, the overrides, its checks of each value
         values = _resolve_hyperparams(
             "SumoAnts-v0",
@@ -290,7 +293,7 @@ def main() -> None:
         )
     except TrainerError as error:
         parser.error(f"--hyperparams: {error}")
-    game_kwargs = json.loads(args.game_kwargs)
+    game_kwargs = args.game_kwargs
 
     def make() -> gymnasium.Env:
         env = SelfPlayEnv(

@@ -38,7 +38,7 @@ from .registration import ENV_IDS
 from .snapshot_format import Snapshot, SnapshotError, load_snapshot
 from .store import SUFFIX
 
-__all__ = ["CLIError", "build_parser", "main"]
+__all__ = ["CLIError", "build_parser", "json_object", "main"]
 
 PROG = "sb3-selfplay"
 NAMESPACE = "sb3_selfplay/"
@@ -127,8 +127,8 @@ def _positive_float(value: str) -> float:
     return number
 
 
-def _json_object(value: str) -> dict[str, Any]:
-    """Parse a JSON object (``--game-kwargs``)."""
+def json_object(value: str) -> dict[str, Any]:
+    """argparse type: a JSON object (``--game-kwargs``, ``--hyperparams``; also the benchmarks')."""
     try:
         parsed = json.loads(value)
     except ValueError as exc:
@@ -690,7 +690,7 @@ def _add_match_options(parser: argparse.ArgumentParser, games_default: int) -> N
     )
     parser.add_argument(
         "--game-kwargs",
-        type=_json_object,
+        type=json_object,
         default=None,
         metavar="JSON",
         help="keyword arguments of the game, as the players' run had them where they change "
@@ -902,7 +902,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preset_group.add_argument(
         "--game-kwargs",
-        type=_json_object,
+        type=json_object,
         default=None,
         metavar="JSON",
         help="keyword arguments of the game for every env, e.g. '{\"push_reward_weight\": 1}' "
@@ -910,7 +910,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preset_group.add_argument(
         "--fixed-opponents",
-        type=_json_object,
+        type=json_object,
         default=None,
         metavar="JSON",
         help="built-in players mixed into the opponent draw, name -> share of episodes, e.g. "
@@ -919,7 +919,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preset_group.add_argument(
         "--fixed-opponents-start",
-        type=_json_object,
+        type=json_object,
         default=None,
         metavar="JSON",
         help="an opponent curriculum: the mix of built-in players at the start, e.g. "

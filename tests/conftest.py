@@ -90,6 +90,8 @@ def load_benchmark():
     folder = Path(__file__).resolve().parent.parent / "benchmarks"
 
     def load(name: str) -> ModuleType:
+        if str(folder) not in sys.path:  # run as scripts, they import their sibling _common
+            sys.path.insert(0, str(folder))
         spec = importlib.util.spec_from_file_location(f"benchmark_{name}", folder / f"{name}.py")
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)
