@@ -175,6 +175,9 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: push earlier (50% of 40 against ``zero`` at the hour's mark, the pair 25%): the preset
 #: since, on one seed. Without the half turn one policy for both seats does not learn the game
 #: (thirty-third round: 2% and 19%), so the two keys go together.
+#: The push term at 10 instead of 3 (forty-third round, seeds 7 and 8, side by side with the
+#: preset) ended at 23% against ``zero`` and 40% against ``random`` over 400 games where the
+#: preset ended at 28% and 43%, with more of the learner's own falls: it stays at 3.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
