@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import json
 from dataclasses import dataclass, field
 
 import mujoco
@@ -37,6 +36,7 @@ import numpy as np
 from _common import default_zoo
 from sb3_selfplay.envs import make_game
 
+from sb3_selfplay.cli import json_object
 from sb3_selfplay.opponents import make_opponent
 from sb3_selfplay.reference import load_reference_agent
 
@@ -265,7 +265,7 @@ def main() -> None:
     parser.add_argument("--randomization", type=float, default=1.0)
     parser.add_argument("--settle", type=int, default=50, help="steps before contacts count")
     parser.add_argument(
-        "--game-kwargs", type=json.loads, default={}, help="JSON game keyword arguments"
+        "--game-kwargs", type=json_object, default={}, help="JSON game keyword arguments"
     )
     parser.add_argument("--alpha", type=float, default=0.5, help="weight of the dense reward")
     parser.add_argument(
