@@ -101,6 +101,10 @@ class TwoPlayerGame:
     :param healthy_reward: ``reward_survive`` (the paper's ``C_alive``) is ``+healthy_reward``
         while the torso stands (``z >= 0.28`` ant, ``1.0`` humanoid) and ``-healthy_reward``
         otherwise; default the paper's, 1 ant, 5 humanoid.
+    :param healthy_z: the torso height at or above which ``reward_survive`` counts the body as
+        standing; default the body's, ``0.28`` ant, ``1.0`` humanoid (Sumo measures it above
+        the ring's surface). It shapes the reward only: the games' rules (who has fallen) keep
+        their own heights.
 
     The dense terms each step are in every seat's ``info`` under gymnasium's names
     (``reward_forward``, ``reward_ctrl``, ``reward_contact``, ``reward_survive``, then the game's
@@ -134,6 +138,7 @@ class TwoPlayerGame:
         contact_cost_weight: float | None = None,
         contact_cost_max: float | None = None,
         healthy_reward: float | None = None,
+        healthy_z: float | None = None,
     ) -> None:
         if int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
@@ -177,6 +182,9 @@ class TwoPlayerGame:
         )
         self.healthy_reward = non_negative(
             body.healthy_reward if healthy_reward is None else healthy_reward, "healthy_reward"
+        )
+        self.healthy_z = non_negative(
+            body.healthy_z if healthy_z is None else healthy_z, "healthy_z"
         )
         self.np_random = np.random.default_rng()
         self.steps = 0
@@ -457,7 +465,7 @@ class TwoPlayerGame:
 
     def survive_reward(self, height: float) -> float:
         """``C_alive`` of a torso at ``height``: ``+healthy_reward`` standing, else negative."""
-        standing = height >= self.agents[0].body.healthy_z
+        standing = height >= self.healthy_z
         return self.healthy_reward if standing else -self.healthy_reward
 
     def touching(self, a: int, b: int) -> bool:
