@@ -177,7 +177,11 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: (thirty-third round: 2% and 19%), so the two keys go together.
 #: The push term at 10 instead of 3 (forty-third round, seeds 7 and 8, side by side with the
 #: preset) ended at 23% against ``zero`` and 40% against ``random`` over 400 games where the
-#: preset ended at 28% and 43%, with more of the learner's own falls: it stays at 3.
+#: preset ended at 28% and 43%, with more of the learner's own falls: it stays at 3. The
+#: survive term counting the ant as standing from 0.40 above the ring (``healthy_z``) instead
+#: of 0.28, under the fall line at 0.30 (forty-fourth round, seeds 7-9), ended at 25% against
+#: ``zero`` and 42% against ``random`` over 600 games (the preset's runs of the same seeds:
+#: 28% and 43%) and lost more games to ``zero`` (91 against 81): the body's 0.28 stays.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
