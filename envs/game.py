@@ -99,8 +99,8 @@ class TwoPlayerGame:
     :param contact_cost_max: cap of the contact cost; default the paper's, none (``inf``) ant,
         10 humanoid.
     :param healthy_reward: ``reward_survive`` (the paper's ``C_alive``) is ``+healthy_reward``
-        while the torso stands (``z >= 0.28`` ant, ``1.0`` humanoid) and ``-healthy_reward``
-        otherwise; default the paper's, 1 ant, 5 humanoid.
+        while the torso stands (``z >= healthy_z``) and ``-healthy_reward`` otherwise; default
+        the paper's, 1 ant, 5 humanoid.
     :param healthy_z: the torso height at or above which ``reward_survive`` counts the body as
         standing; default the body's, ``0.28`` ant, ``1.0`` humanoid (Sumo measures it above
         the ring's surface). It shapes the reward only: the games' rules (who has fallen) keep
