@@ -182,6 +182,11 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: of 0.28, under the fall line at 0.30 (forty-fourth round, seeds 7-9), ended at 25% against
 #: ``zero`` and 42% against ``random`` over 600 games (the preset's runs of the same seeds:
 #: 28% and 43%) and lost more games to ``zero`` (91 against 81): the body's 0.28 stays.
+#: γ 0.999 instead of 0.995 (forty-fifth round, seeds 10 and 11, side by side with the preset,
+#: 3.85M-4.01M timesteps each): a draw costs the sparse -1000 at the time limit, which 0.995
+#: discounts to 0.08 from the start (0.999: 0.61). It ended at 34% against ``zero`` (30%-39%) and
+#: 52% against ``random`` (47%-57%) over 400 games where the preset ended at 24% and 43%, with
+#: fewer draws: the preset since. γ 0.99 (twenty-ninth round) had ended lower.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
@@ -202,6 +207,7 @@ _GAME_RECIPES: dict[str, dict[str, Any]] = {
     "run-to-goal-humans": {"seats": "separate"},
     "sumo-ants": {
         "seats": "shared",
+        "gamma": 0.999,
         "ent_coef": 0.005,
         "alpha_start": 0.5,
         "alpha_end": 0.5,

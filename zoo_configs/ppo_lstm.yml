@@ -30,7 +30,7 @@ sb3_selfplay/SumoAnts-v0:
   batch_size: 512
   n_epochs: 3
   learning_rate: !!float 0.0003
-  gamma: 0.995
+  gamma: 0.999
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.005
