@@ -186,7 +186,10 @@ _N_STEPS = {"run-to-goal-ants": 4096, "sumo-ants": 2048}
 #: 3.85M-4.01M timesteps each): a draw costs the sparse -1000 at the time limit, which 0.995
 #: discounts to 0.08 from the start (0.999: 0.61). It ended at 34% against ``zero`` (30%-39%) and
 #: 52% against ``random`` (47%-57%) over 400 games where the preset ended at 24% and 43%, with
-#: fewer draws: the preset since. γ 0.99 (twenty-ninth round) had ended lower.
+#: fewer draws: the preset since. γ 0.99 (twenty-ninth round) had ended lower; 0.9995
+#: (forty-sixth round, seeds 12 and 13 beside the preset) ended at 36% and 47% over 400 games
+#: where the preset ended at 34% and 47%, with more losses to ``zero`` (77 against 46): 0.999
+#: stays.
 #:
 #: Run to Goal Ants' own terms (not the paper's): α falls to 0.2 instead of 0, and the survive
 #: term is 4 instead of the ant's 1, so standing still pays 0.8 a step after the annealing.
