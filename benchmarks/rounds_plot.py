@@ -8,6 +8,11 @@ filled marker where 200 games were played, a hollow one where only the checkpoin
 the game's target as a dashed line.
 
     python benchmarks/rounds_plot.py sumo-ants --out docs/figures/rounds_sumo-ants.png --table
+    python benchmarks/rounds_plot.py sumo-ants --doc docs/benchmarks.md   # rewrite its table there
+
+``--doc`` replaces the body of the ``<details>`` block whose ``<summary>`` starts with the game's
+title ("Sumo Ants, every run (N runs)") with the table and its run count, so the page's table is
+always the CSV's, never a hand-pasted copy.
 """
 
 from __future__ import annotations
@@ -31,6 +36,9 @@ TARGETS = {
     "run-to-goal-ants": {"zero": 0.8},
     "sumo-ants": {"zero": 0.6, "random": 0.7},
 }
+
+#: each game's title in the ``<summary>`` of its table in docs/benchmarks.md
+TITLES = {"run-to-goal-ants": "Run to Goal Ants", "sumo-ants": "Sumo Ants"}
 
 
 @dataclass(frozen=True)
@@ -89,6 +97,23 @@ def markdown_table(runs: list[RunEnd], opponents: list[str]) -> str:
     return "\n".join(lines)
 
 
+def replace_doc_table(doc: str, game: str, table: str, count: int) -> str:
+    """``doc`` with the ``<details>`` block of ``game``'s runs holding ``table`` (``count`` runs).
+
+    :raises ValueError: where ``doc`` has no such block, or it is not closed
+    """
+    lines = doc.split("\n")
+    prefix = f"<summary>{TITLES[game]}, every run"
+    start = next((i for i, line in enumerate(lines) if line.startswith(prefix)), None)
+    if start is None:
+        raise ValueError(f"no '{prefix} (N runs)</summary>' line to replace")
+    end = next((i for i in range(start, len(lines)) if lines[i] == "</details>"), None)
+    if end is None:
+        raise ValueError(f"the <details> block of '{prefix}' is not closed by </details>")
+    block = [f"{prefix} ({count} runs)</summary>", "", *table.split("\n"), "", "</details>"]
+    return "\n".join(lines[:start] + block + lines[end + 1 :])
+
+
 def plot(runs: list[RunEnd], game: str, opponents: list[str], out: Path) -> None:
     fig, axes = plt.subplots(len(opponents), 1, figsize=(11, 3.4 * len(opponents)), sharex=True)
     axes = [axes] if len(opponents) == 1 else list(axes)
@@ -141,6 +166,7 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=ROUNDS_CSV)
     parser.add_argument("--out", type=Path, help="PNG to write")
     parser.add_argument("--table", action="store_true", help="print the markdown table")
+    parser.add_argument("--doc", type=Path, help="markdown file whose table of the runs to rewrite")
     args = parser.parse_args()
     runs = [run for run in read_rounds(args.csv) if run.game == args.game]
     if not runs:
@@ -151,6 +177,14 @@ def main() -> None:
         print(f"wrote {args.out}")
     if args.table:
         print(markdown_table(runs, opponents))
+    if args.doc is not None:
+        text = args.doc.read_text()
+        try:
+            new = replace_doc_table(text, args.game, markdown_table(runs, opponents), len(runs))
+        except ValueError as error:
+            parser.error(f"{args.doc}: {error}")
+        args.doc.write_text(new)
+        print(f"wrote {len(runs)} runs' table into {args.doc}")
 
 
 if __name__ == "__main__":

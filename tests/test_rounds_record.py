@@ -84,3 +84,41 @@ def test_each_row_names_its_runs_table_in_benchmarks_md(rows: list[dict[str, str
         assert row["table"].startswith(env_ids[row["game"]]), (row["round"], row["table"])
         named = re.findall(r"\bround (\d+)\b", row["table"])  # the first round's name none
         assert named[:1] in ([], [row["round"]]), (row["round"], row["table"])
+
+
+@pytest.mark.parametrize("game", ["sumo-ants", "run-to-goal-ants"])
+def test_benchmarks_md_tables_are_the_csvs(rounds_plot: ModuleType, game: str) -> None:
+    """The page's every-run table is rounds.csv's: rewriting it changes nothing."""
+    doc = (ROOT / "docs" / "benchmarks.md").read_text()
+    runs = [run for run in rounds_plot.read_rounds() if run.game == game]
+    table = rounds_plot.markdown_table(runs, ["zero", "random"])
+    assert rounds_plot.replace_doc_table(doc, game, table, len(runs)) == doc
+
+
+def test_replace_doc_table_rewrites_only_its_block(rounds_plot: ModuleType) -> None:
+    doc = "\n".join(
+        [
+            "intro",
+            "<details>",
+            "<summary>Sumo Ants, every run (1 runs)</summary>",
+            "",
+            "| old |",
+            "",
+            "</details>",
+            "<details>",
+            "<summary>Run to Goal Ants, every run (1 runs)</summary>",
+            "| keep |",
+            "</details>",
+            "outro",
+        ]
+    )
+    new = rounds_plot.replace_doc_table(doc, "sumo-ants", "| a |\n| b |", 2)
+    assert "<summary>Sumo Ants, every run (2 runs)</summary>" in new
+    assert "| old |" not in new and "| a |\n| b |" in new
+    assert "| keep |" in new and new.startswith("intro\n") and new.endswith("\noutro")
+    sumo_only = doc.split("<details>\n<summary>Run to Goal")[0]
+    with pytest.raises(ValueError, match="Run to Goal Ants, every run"):
+        rounds_plot.replace_doc_table(sumo_only, "run-to-goal-ants", "| a |", 1)
+    unclosed = doc.rsplit("</details>", 1)[0]
+    with pytest.raises(ValueError, match="not closed"):
+        rounds_plot.replace_doc_table(unclosed, "run-to-goal-ants", "| a |", 1)
