@@ -37,6 +37,9 @@ TARGETS = {
     "sumo-ants": {"zero": 0.6, "random": 0.7},
 }
 
+#: the fixed players each run's end is drawn and tabled against
+OPPONENTS = ["zero", "random"]
+
 #: each game's title in the ``<summary>`` of its table in docs/benchmarks.md
 TITLES = {"run-to-goal-ants": "Run to Goal Ants", "sumo-ants": "Sumo Ants"}
 
@@ -171,16 +174,16 @@ def main() -> None:
     runs = [run for run in read_rounds(args.csv) if run.game == args.game]
     if not runs:
         parser.error(f"no rows for {args.game!r} in {args.csv}")
-    opponents = ["zero", "random"]
     if args.out is not None:
-        plot(runs, args.game, opponents, args.out)
+        plot(runs, args.game, OPPONENTS, args.out)
         print(f"wrote {args.out}")
+    table = markdown_table(runs, OPPONENTS)
     if args.table:
-        print(markdown_table(runs, opponents))
+        print(table)
     if args.doc is not None:
         text = args.doc.read_text()
         try:
-            new = replace_doc_table(text, args.game, markdown_table(runs, opponents), len(runs))
+            new = replace_doc_table(text, args.game, table, len(runs))
         except ValueError as error:
             parser.error(f"{args.doc}: {error}")
         args.doc.write_text(new)

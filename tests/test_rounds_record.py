@@ -91,7 +91,7 @@ def test_benchmarks_md_tables_are_the_csvs(rounds_plot: ModuleType, game: str) -
     """The page's every-run table is rounds.csv's: rewriting it changes nothing."""
     doc = (ROOT / "docs" / "benchmarks.md").read_text()
     runs = [run for run in rounds_plot.read_rounds() if run.game == game]
-    table = rounds_plot.markdown_table(runs, ["zero", "random"])
+    table = rounds_plot.markdown_table(runs, rounds_plot.OPPONENTS)
     assert rounds_plot.replace_doc_table(doc, game, table, len(runs)) == doc
 
 
